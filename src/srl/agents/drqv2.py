@@ -1,0 +1,149 @@
+"""The DrQ-v2 backbone (Yarats et al. 2021), with a plug-in point for representation objectives.
+
+Per update, on a batch (s_t, a_t, R_t, Gamma_t, s_{t+n}) whose frames are augmented independently:
+
+    h = E(aug s_t),  h' = sg(E(aug s_{t+n}))
+    y = R_t + Gamma_t * min_k Qbar_k(h', clamp(mu(h') + clip(sigma xi, -c, c)))        (target, no grad)
+    L_Q = (Q_1(h, a_t) - y)^2 + (Q_2(h, a_t) - y)^2        -> steps encoder and critic (and objectives)
+    L_pi = -min_k Q_k(sg h, clamp(mu(sg h) + clip(sigma xi, -c, c)))                 -> steps the actor only
+    Qbar <- tau Q + (1 - tau) Qbar
+
+Objectives add their losses to L_Q before the one backward; the actor never trains the encoder.
+"""
+
+import contextlib
+import copy
+
+import torch
+import torch.nn.functional as F
+
+from srl.data.augment import random_shift
+from srl.nets.actor_critic import Actor, Critic
+from srl.nets.encoders import make_encoder
+from srl.utils.schedule import parse_schedule
+
+
+class DrQV2Agent:
+    def __init__(self, obs_shape, obs_dtype, action_dim, cfg, device, objectives=()):
+        self.device = torch.device(device)
+        self.stddev = parse_schedule(cfg.stddev_schedule)
+        self.stddev_clip = cfg.stddev_clip
+        self.tau = cfg.critic_target_tau
+        self.pixels = obs_dtype == torch.uint8
+        self.encoder = make_encoder(obs_shape, obs_dtype, channels_last=cfg.channels_last).to(self.device)
+        repr_dim = self.encoder.repr_dim
+        self.actor = Actor(repr_dim, action_dim, cfg.feature_dim, cfg.hidden_dim).to(self.device)
+        self.critic = Critic(repr_dim, action_dim, cfg.feature_dim, cfg.hidden_dim).to(self.device)
+        self.critic_target = copy.deepcopy(self.critic)
+        self.critic_target.requires_grad_(False)
+        self.objectives = torch.nn.ModuleList(objectives).to(self.device)
+        self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.lr)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr)
+        objective_params = [p for p in self.objectives.parameters() if p.requires_grad]
+        self.objective_opt = torch.optim.Adam(objective_params, lr=cfg.lr) if objective_params else None
+        self.precision = cfg.precision
+        self.num_updates = 0
+
+    @property
+    def window(self):
+        return max((objective.window for objective in self.objectives), default=0)
+
+    def autocast(self):
+        if self.precision == "bf16":
+            return torch.autocast(self.device.type, dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
+    def modules(self):
+        return {"encoder": self.encoder, "actor": self.actor, "critic": self.critic,
+                "critic_target": self.critic_target, "objectives": self.objectives}
+
+    def optimizers(self):
+        optimizers = {"encoder_opt": self.encoder_opt, "actor_opt": self.actor_opt, "critic_opt": self.critic_opt}
+        if self.objective_opt is not None:
+            optimizers["objective_opt"] = self.objective_opt
+        return optimizers
+
+    # --- acting ---
+    @torch.no_grad()
+    def act(self, obs, step, eval_mode):
+        obs = torch.as_tensor(obs, device=self.device).unsqueeze(0)
+        with self.autocast():
+            dist = self.actor(self.encoder(obs), self.stddev(step))
+            action = dist.mean if eval_mode else dist.sample(clip=None)
+        return action.float().cpu().numpy()[0]
+
+    # --- learning ---
+    def update(self, batch, step):
+        batch = batch.to(self.device)
+        obs, next_obs = batch.obs, batch.next_obs
+        if self.pixels:
+            obs, next_obs = random_shift(obs), random_shift(next_obs)
+        batch.obs, batch.next_obs = obs, next_obs
+        with self.autocast():
+            h = self.encoder(obs)
+            with torch.no_grad():
+                next_h = self.encoder(next_obs)
+            critic_loss, metrics = self.critic_loss(h, batch.action, batch.reward, batch.discount, next_h, step)
+            loss = critic_loss
+            for objective in self.objectives:
+                objective_loss, objective_metrics = objective.loss(self, h, batch, step)
+                loss = loss + objective_loss
+                metrics.update(objective_metrics)
+
+        optimizers = [self.encoder_opt, self.critic_opt] + ([self.objective_opt] if self.objective_opt else [])
+        for optimizer in optimizers:
+            optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        for optimizer in optimizers:
+            optimizer.step()
+
+        metrics.update(self.update_actor(h.detach(), step))
+        self.soft_update_target()
+        self.num_updates += 1
+        return metrics
+
+    def critic_loss(self, h, action, reward, discount, next_h, step):
+        std = self.stddev(step)
+        with torch.no_grad():
+            next_action = self.actor(next_h, std).sample(clip=self.stddev_clip)
+            target_q1, target_q2 = self.critic_target(next_h, next_action)
+            target_q = reward + discount * torch.min(target_q1, target_q2).float()
+        q1, q2 = self.critic(h, action)
+        loss = F.mse_loss(q1.float(), target_q) + F.mse_loss(q2.float(), target_q)
+        metrics = {"critic_loss": loss.detach(), "critic_q1": q1.detach().float().mean(),
+                   "critic_q2": q2.detach().float().mean(), "critic_target_q": target_q.mean(),
+                   "batch_reward": reward.mean()}
+        return loss, metrics
+
+    def update_actor(self, h, step):
+        with self.autocast():
+            dist = self.actor(h, self.stddev(step))
+            action = dist.sample(clip=self.stddev_clip)
+            q1, q2 = self.critic(h, action)
+            loss = -torch.min(q1, q2).float().mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.actor_opt.step()
+        return {"actor_loss": loss.detach(), "actor_logprob": dist.log_prob(action).sum(-1).float().mean().detach(),
+                "actor_ent": dist.entropy().sum(-1).float().mean().detach()}
+
+    @torch.no_grad()
+    def soft_update_target(self):
+        online = list(self.critic.parameters()) + list(self.critic.buffers())
+        target = list(self.critic_target.parameters()) + list(self.critic_target.buffers())
+        torch._foreach_lerp_(target, online, self.tau)
+
+    # --- checkpoints ---
+    def state_dict(self):
+        state = {name: module.state_dict() for name, module in self.modules().items()}
+        state.update({name: opt.state_dict() for name, opt in self.optimizers().items()})
+        state["num_updates"] = self.num_updates
+        return state
+
+    def load_state_dict(self, state):
+        for name, module in self.modules().items():
+            module.load_state_dict(state[name])
+        for name, opt in self.optimizers().items():
+            opt.load_state_dict(state[name])
+        self.num_updates = int(state["num_updates"])

@@ -1,0 +1,43 @@
+# srl defaults: Table 3 of the SRL appendix on the DrQ-v2 backbone. Every key is typed in srl/config.py.
+# Override on the command line as DrQ-v2 users do: srl train agent=srl task=dmc/walker_walk seed=3 batch_size=512
+defaults:
+  - _self_
+  - agent: drqv2
+  - task: dmc/walker_walk
+
+experiment: default
+runs_dir: runs
+seed: 1
+device: auto
+
+obs: pixels
+frame_stack: 3
+action_repeat: 2
+image_size: 84
+max_episode_frames: 0
+fast_render: false
+msaa: true
+
+num_seed_frames: 4000
+eval_every_frames: 10000
+num_eval_episodes: 10
+update_every_steps: 2
+
+replay_buffer_size: 200000
+replay_device: cpu
+nstep: 3
+batch_size: 256
+discount: 0.99
+
+lr: 1e-4
+feature_dim: 50
+hidden_dim: 1024
+critic_target_tau: 0.01
+stddev_clip: 0.3
+precision: fp32
+channels_last: true
+
+save_video: false
+use_tb: true
+save_checkpoint: true
+checkpoint_every_frames: 100000

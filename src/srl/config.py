@@ -1,0 +1,180 @@
+"""The typed configuration behind the Hydra YAML files, and its validation.
+
+``load_config(["agent=srl", "task=dmc/walker_walk", "seed=3"])`` composes ``conf/config.yaml`` with the
+``agent`` and ``task`` groups and the overrides, checks every value against :class:`Config`, and raises
+:class:`~srl.errors.UserError` with one sentence for anything wrong, before a run directory exists.
+"""
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+from hydra import compose, initialize_config_module
+from hydra.core.global_hydra import GlobalHydra
+from hydra.errors import HydraException
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from srl.errors import UserError
+from srl.utils.schedule import parse_schedule
+
+
+@dataclass
+class AgentConfig:
+    name: str = "drqv2"  # the registry key; the agent group file sets it
+
+
+@dataclass
+class Config:
+    # --- the run ---
+    experiment: str = "default"  # first level of runs/<experiment>/<task>/<agent>/seed<k>/
+    runs_dir: str = "runs"
+    task_name: str = "dmc/walker_walk"  # set by the task group file, do not override by hand
+    seed: int = 1
+    device: str = "auto"  # auto (cuda if present), cpu, cuda, cuda:1, ...
+    # --- environment ---
+    obs: str = "pixels"  # pixels (uint8 3x84x84 frames) or states (the suite's low-dimensional state)
+    frame_stack: int = 3
+    action_repeat: int = 2
+    image_size: int = 84
+    max_episode_frames: int = 0  # 0 keeps the suite's episode length (DMC: 1000 frames)
+    fast_render: bool = False  # smaller shadow map, persistent camera: about 1.7x faster, pixels differ by ~0.05/255
+    msaa: bool = True  # False turns multisampling off: faster again, pixels differ on edges by ~0.7/255
+    # --- training loop ---
+    num_train_frames: int = 1_100_000
+    num_seed_frames: int = 4000
+    eval_every_frames: int = 10000
+    num_eval_episodes: int = 10
+    update_every_steps: int = 2
+    # --- replay ---
+    replay_buffer_size: int = 200_000  # Table 3 (DrQ-v2: 1e6)
+    replay_device: str = "cpu"  # cpu, or same (the training device: keeps frames on the GPU)
+    nstep: int = 3
+    batch_size: int = 256
+    discount: float = 0.99
+    # --- DrQ-v2 backbone ---
+    lr: float = 1e-4
+    feature_dim: int = 50
+    hidden_dim: int = 1024
+    critic_target_tau: float = 0.01
+    stddev_schedule: str = "linear(1.0,0.1,100000)"
+    stddev_clip: float = 0.3
+    precision: str = "fp32"  # fp32, or bf16 (autocast of the networks; losses stay fp32)
+    channels_last: bool = True
+    # --- outputs ---
+    save_video: bool = False
+    use_tb: bool = True
+    save_checkpoint: bool = True
+    checkpoint_every_frames: int = 100_000
+    agent: AgentConfig = field(default_factory=AgentConfig)
+
+
+_CHOICES = {
+    "obs": ("pixels", "states"),
+    "precision": ("fp32", "bf16"),
+}
+
+
+def conf_dir():
+    return Path(str(resources.files("srl") / "conf"))
+
+
+def available(group):
+    """Names of the options of a config group, e.g. ``available("task")`` -> ['dmc/acrobot_swingup', ...]."""
+    root = conf_dir() / group
+    return sorted(str(p.relative_to(root).with_suffix("")) for p in root.rglob("*.yaml"))
+
+
+def load_config(overrides=()):
+    overrides = list(overrides)
+    _check_group_choices(overrides)
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_module(config_module="srl.conf", version_base="1.3"):
+            composed = compose(config_name="config", overrides=overrides)
+    except HydraException as error:
+        raise UserError(_explain_hydra(error, overrides)) from None
+    finally:
+        GlobalHydra.instance().clear()
+    try:
+        cfg = OmegaConf.merge(OmegaConf.structured(Config), composed)
+    except OmegaConfBaseException as error:
+        raise UserError(_explain_omegaconf(error)) from None
+    validate(cfg)
+    OmegaConf.set_readonly(cfg, True)
+    return cfg
+
+
+def validate(cfg):
+    """Refuse values that would fail later, or silently train something other than what was asked."""
+    for key, choices in _CHOICES.items():
+        if cfg[key] not in choices:
+            raise UserError(f"{key}={cfg[key]} is not one of {', '.join(choices)}")
+    positive = ("frame_stack", "action_repeat", "image_size", "num_train_frames", "eval_every_frames",
+                "update_every_steps", "replay_buffer_size", "nstep", "batch_size", "feature_dim",
+                "hidden_dim", "checkpoint_every_frames")
+    for key in positive:
+        if cfg[key] < 1:
+            raise UserError(f"{key}={cfg[key]} must be at least 1")
+    for key in ("num_seed_frames", "num_eval_episodes", "max_episode_frames"):
+        if cfg[key] < 0:
+            raise UserError(f"{key}={cfg[key]} must be zero or more")
+    if not 0.0 <= cfg.discount <= 1.0:
+        raise UserError(f"discount={cfg.discount} must lie in [0, 1]")
+    if not 0.0 < cfg.critic_target_tau <= 1.0:
+        raise UserError(f"critic_target_tau={cfg.critic_target_tau} must lie in (0, 1]")
+    if cfg.lr <= 0:
+        raise UserError(f"lr={cfg.lr} must be positive")
+    if cfg.stddev_clip < 0:
+        raise UserError(f"stddev_clip={cfg.stddev_clip} must be zero or more")
+    if 0 < cfg.max_episode_frames < cfg.action_repeat:
+        raise UserError(f"max_episode_frames={cfg.max_episode_frames} is shorter than one agent step "
+                        f"(action_repeat={cfg.action_repeat})")
+    if cfg.replay_device not in ("cpu", "same"):
+        raise UserError(f"replay_device={cfg.replay_device} must be cpu or same")
+    if cfg.device != "auto" and not (cfg.device == "cpu" or cfg.device.startswith("cuda")):
+        raise UserError(f"device={cfg.device} must be auto, cpu, cuda or cuda:<index>")
+    if cfg.batch_size > cfg.replay_buffer_size:
+        raise UserError(f"batch_size={cfg.batch_size} exceeds replay_buffer_size={cfg.replay_buffer_size}")
+    if "/" in cfg.experiment or cfg.experiment in ("", ".", ".."):
+        raise UserError(f"experiment={cfg.experiment!r} must be a plain name without '/'")
+    parse_schedule(cfg.stddev_schedule)
+
+
+def _check_group_choices(overrides):
+    for override in overrides:
+        key, _, value = override.partition("=")
+        key = key.lstrip("+~")
+        if key in ("agent", "task") and value not in available(key):
+            hint = "" if key == "agent" else f" (suites: {', '.join(sorted({t.split('/')[0] for t in available('task')}))})"
+            raise UserError(f"unknown {key} {value!r}: choose one of {', '.join(available(key))}{hint}")
+        if "=" not in override:
+            raise UserError(f"override {override!r} is not key=value (for example seed=3)")
+
+
+def _explain_hydra(error, overrides):
+    text = str(error).strip().splitlines()[0]
+    if "not in struct" in str(error) or "Could not override" in str(error) or "Key '" in str(error):
+        for override in overrides:
+            key = override.partition("=")[0].lstrip("+~")
+            if key not in ("agent", "task") and OmegaConf.select(OmegaConf.structured(Config), key) is None \
+                    and not _is_config_key(key):
+                return f"unknown config key {key!r}: the keys are listed in the README under 'Config keys'"
+    return f"the configuration does not compose: {text}"
+
+
+def _is_config_key(dotted):
+    node = OmegaConf.structured(Config)
+    for part in dotted.split("."):
+        if not OmegaConf.is_config(node) or part not in node:
+            return False
+        node = node[part]
+    return True
+
+
+def _explain_omegaconf(error):
+    key = getattr(error, "full_key", None) or "a value"
+    message = str(error).splitlines()[0]
+    if "could not be converted" in message or "Invalid type" in message or "Value '" in message:
+        return f"{key} has the wrong type: {message}"
+    return f"{key}: {message}"

@@ -1,0 +1,32 @@
+"""What every suite returns, and the frame stack the actor sees.
+
+An environment follows the gymnasium API: ``reset(seed=None) -> (obs, info)`` and
+``step(action) -> (obs, reward, terminated, truncated, info)``. ``obs`` is one uint8 frame (3xHxW) or one
+float32 state vector; frame stacking happens in the replay buffer and in :class:`FrameStack`, so each
+frame is stored once. Actions are float32 in [-1, 1]. ``terminated`` means the MDP ended (no bootstrap);
+``truncated`` means a time limit cut it (bootstrap). Each env also exposes ``get_rng_state()`` and
+``set_rng_state()`` so a resumed run replays the same episodes.
+"""
+
+from collections import deque
+
+import numpy as np
+
+
+class FrameStack:
+    """The last ``k`` observations concatenated on the first axis; an episode start repeats its first frame."""
+
+    def __init__(self, k):
+        self.k = k
+        self._frames = deque(maxlen=k)
+
+    def reset(self, obs):
+        self._frames.extend([obs] * self.k)
+        return self.stacked()
+
+    def push(self, obs):
+        self._frames.append(obs)
+        return self.stacked()
+
+    def stacked(self):
+        return np.concatenate(list(self._frames), axis=0)

@@ -1,0 +1,132 @@
+"""DeepMind Control from pixels (or states), as DrQ-v2 sets it up.
+
+``domain_task`` splits at the first '_' (``cup`` means ``ball_in_cup``); names outside the suite go to
+``dm_control.manipulation`` (``reach_duplo`` -> ``reach_duplo_vision``). Camera 2 for quadruped, 0 otherwise.
+Action repeat sums rewards weighted by the running discount and stops early at the end of an episode.
+"""
+
+import gymnasium as gym
+import numpy as np
+
+from srl.envs.gl import ensure_gl_backend
+
+ensure_gl_backend()
+
+from dm_control import manipulation, suite  # noqa: E402
+from dm_control.mujoco.engine import Camera  # noqa: E402
+
+_DOMAIN_ALIASES = {"cup": "ball_in_cup"}
+
+
+def split_name(name):
+    domain, _, task = name.partition("_")
+    return _DOMAIN_ALIASES.get(domain, domain), task
+
+
+def is_known(name):
+    domain, task = split_name(name)
+    return (domain, task) in suite.ALL_TASKS or f"{name}_vision" in manipulation.ALL
+
+
+class DMCEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"]}
+
+    def __init__(self, name, seed, obs="pixels", action_repeat=2, image_size=84, max_episode_frames=0,
+                 fast_render=False, msaa=True):
+        domain, task = split_name(name)
+        self._manipulation = (domain, task) not in suite.ALL_TASKS
+        if self._manipulation:
+            self._env = manipulation.load(f"{name}_vision", seed=seed)
+        else:
+            self._env = suite.load(domain, task, task_kwargs={"random": seed}, visualize_reward=False)
+        self._obs_mode = obs
+        self._action_repeat = action_repeat
+        self._size = image_size
+        self._camera_id = 2 if domain == "quadruped" else 0
+        self._max_steps = max_episode_frames // action_repeat if max_episode_frames else None
+        self._steps = 0
+        self._camera = None
+        physics = self._env.physics
+        if fast_render or not msaa:
+            # Must happen before the first render: the GL context and its buffers are created lazily.
+            physics.model.vis.global_.offwidth = max(image_size, 256)
+            physics.model.vis.global_.offheight = max(image_size, 256)
+        if fast_render:
+            physics.model.vis.quality.shadowsize = 256
+        if not msaa:
+            physics.model.vis.quality.offsamples = 0
+        self._fast_render = fast_render
+
+        spec = self._env.action_spec()
+        self._action_low = spec.minimum.astype(np.float32)
+        self._action_high = spec.maximum.astype(np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, spec.shape, np.float32)
+        if obs == "pixels":
+            self.observation_space = gym.spaces.Box(0, 255, (3, image_size, image_size), np.uint8)
+        else:
+            if self._manipulation:
+                raise ValueError(f"{name} has no state observations in dm_control.manipulation; use obs=pixels")
+            size = sum(int(np.prod(v.shape)) for v in self._env.observation_spec().values())
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
+
+    # --- gymnasium API ---
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            self._random_state().seed(seed)
+        self._steps = 0
+        time_step = self._env.reset()
+        return self._observe(time_step), {}
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float32)
+        scaled = self._action_low + (action + 1.0) * 0.5 * (self._action_high - self._action_low)
+        reward, discount = 0.0, 1.0
+        for _ in range(self._action_repeat):
+            time_step = self._env.step(scaled)
+            reward += (time_step.reward or 0.0) * discount
+            discount *= time_step.discount if time_step.discount is not None else 1.0
+            if time_step.last():
+                break
+        self._steps += 1
+        terminated = bool(time_step.last() and time_step.discount == 0.0)
+        truncated = bool(time_step.last() and not terminated)
+        if self._max_steps is not None and self._steps >= self._max_steps and not terminated:
+            truncated = True
+        return self._observe(time_step), float(reward), terminated, truncated, {}
+
+    def render(self, size=None, camera_id=None):
+        size = size or self._size
+        camera_id = self._camera_id if camera_id is None else camera_id
+        if self._manipulation:
+            return self._env.physics.render(size, size, camera_id="front_close")
+        if self._fast_render and size == self._size and camera_id == self._camera_id:
+            if self._camera is None:
+                # physics.render builds a new Camera and scene on every call; keep one.
+                self._camera = Camera(self._env.physics, size, size, camera_id)
+            return self._camera.render()
+        return self._env.physics.render(size, size, camera_id=camera_id)
+
+    def close(self):
+        self._camera = None
+        self._env.close()
+
+    # --- reproducible resume ---
+    def get_rng_state(self):
+        state = self._random_state().get_state(legacy=False)
+        state["state"]["key"] = state["state"]["key"].tolist()
+        return state
+
+    def set_rng_state(self, state):
+        state = {**state, "state": {**state["state"], "key": np.asarray(state["state"]["key"], dtype=np.uint32)}}
+        self._random_state().set_state(state)
+
+    # --- internals ---
+    def _random_state(self):
+        return self._env.random_state if self._manipulation else self._env.task.random
+
+    def _observe(self, time_step):
+        if self._obs_mode == "states":
+            return np.concatenate([np.asarray(v, dtype=np.float32).ravel() for v in time_step.observation.values()])
+        if self._manipulation:
+            return np.ascontiguousarray(time_step.observation["front_close"][0].transpose(2, 0, 1))
+        return np.ascontiguousarray(self.render().transpose(2, 0, 1))

@@ -1,0 +1,74 @@
+"""DrQ-v2's actor and double-Q critic, each with its own trunk Linear -> LayerNorm -> tanh."""
+
+import torch
+import torch.nn as nn
+
+from srl.nets.init import weight_init
+
+
+def trunk(repr_dim, feature_dim):
+    return nn.Sequential(nn.Linear(repr_dim, feature_dim), nn.LayerNorm(feature_dim), nn.Tanh())
+
+
+def mlp(in_dim, hidden_dim, out_dim):
+    return nn.Sequential(nn.Linear(in_dim, hidden_dim), nn.ReLU(inplace=True),
+                         nn.Linear(hidden_dim, hidden_dim), nn.ReLU(inplace=True),
+                         nn.Linear(hidden_dim, out_dim))
+
+
+class TruncatedNormal:
+    """N(mu, std) whose samples are clamped to (-1, 1) with a straight-through gradient.
+
+    The noise ``std * xi`` may be clipped to [-clip, clip] first (target smoothing and the actor loss).
+    log_prob and entropy are those of the untruncated Normal, as in DrQ-v2; they are only logged.
+    """
+
+    _EDGE = 1e-6
+
+    def __init__(self, mean, std):
+        self.mean = mean
+        self.std = std
+
+    def sample(self, clip=None):
+        noise = torch.randn_like(self.mean) * self.std
+        if clip is not None:
+            noise = noise.clamp(-clip, clip)
+        action = self.mean + noise
+        clamped = action.clamp(-1.0 + self._EDGE, 1.0 - self._EDGE)
+        return action - action.detach() + clamped.detach()
+
+    def log_prob(self, value):
+        std = torch.as_tensor(self.std, dtype=self.mean.dtype, device=self.mean.device)
+        return torch.distributions.Normal(self.mean, std).log_prob(value)
+
+    def entropy(self):
+        std = torch.as_tensor(self.std, dtype=self.mean.dtype, device=self.mean.device)
+        return torch.distributions.Normal(self.mean, std.expand_as(self.mean)).entropy()
+
+
+class Actor(nn.Module):
+    def __init__(self, repr_dim, action_dim, feature_dim, hidden_dim):
+        super().__init__()
+        self.trunk = trunk(repr_dim, feature_dim)
+        self.policy = mlp(feature_dim, hidden_dim, action_dim)
+        self.apply(weight_init)
+
+    def forward(self, h, std):
+        mean = torch.tanh(self.policy(self.trunk(h)))
+        return TruncatedNormal(mean, std)
+
+
+class Critic(nn.Module):
+    def __init__(self, repr_dim, action_dim, feature_dim, hidden_dim):
+        super().__init__()
+        self.trunk = trunk(repr_dim, feature_dim)
+        self.q1 = mlp(feature_dim + action_dim, hidden_dim, 1)
+        self.q2 = mlp(feature_dim + action_dim, hidden_dim, 1)
+        self.apply(weight_init)
+
+    def forward(self, h, action):
+        return self.heads(self.trunk(h), action)
+
+    def heads(self, z, action):
+        za = torch.cat([z, action], dim=-1)
+        return self.q1(za), self.q2(za)

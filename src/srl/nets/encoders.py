@@ -1,0 +1,54 @@
+"""Encoders E_omega: observation -> representation h (DrQ-v2's conv net, or an MLP for state vectors)."""
+
+import torch
+import torch.nn as nn
+
+from srl.nets.init import weight_init
+
+
+class PixelEncoder(nn.Module):
+    """4 convs of 32 channels, 3x3, strides 2,1,1,1, ReLU after each: (k*3)x84x84 -> 32x35x35 = 39200."""
+
+    def __init__(self, obs_shape, channels_last=True):
+        super().__init__()
+        self.channels_last = channels_last
+        self.convnet = nn.Sequential(
+            nn.Conv2d(obs_shape[0], 32, 3, stride=2), nn.ReLU(),
+            nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(),
+            nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(),
+            nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(),
+        )
+        with torch.no_grad():
+            self.repr_dim = self.convnet(torch.zeros(1, *obs_shape)).numel()
+        self.apply(weight_init)
+        if channels_last:
+            self.to(memory_format=torch.channels_last)
+
+    def forward(self, obs):
+        x = obs.float() / 255.0 - 0.5
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
+        h = self.convnet(x)
+        # Flatten in (H, W, C) order whatever the memory format: free for channels-last tensors, and the
+        # same function either way.
+        return h.permute(0, 2, 3, 1).reshape(h.shape[0], -1)
+
+
+class StateEncoder(nn.Module):
+    """Two ReLU layers on the (stacked) state vector, so objectives have a representation to shape."""
+
+    def __init__(self, obs_shape, hidden_dim=256):
+        super().__init__()
+        self.net = nn.Sequential(nn.Linear(obs_shape[0], hidden_dim), nn.ReLU(),
+                                 nn.Linear(hidden_dim, hidden_dim), nn.ReLU())
+        self.repr_dim = hidden_dim
+        self.apply(weight_init)
+
+    def forward(self, obs):
+        return self.net(obs.float())
+
+
+def make_encoder(obs_shape, obs_dtype, channels_last=True):
+    if obs_dtype == torch.uint8 and len(obs_shape) == 3:
+        return PixelEncoder(obs_shape, channels_last=channels_last)
+    return StateEncoder(obs_shape)

@@ -1,0 +1,285 @@
+"""The training loop of Algorithm 1 (DrQ-v2's ``Workspace``): act, store, update every few steps, evaluate.
+
+Counts: ``frame`` = simulator steps (after action repeat), ``step`` = agent decisions, ``update`` = gradient
+steps. Evaluation and checkpoints happen at episode boundaries, once the frame count has passed their
+next multiple, so a checkpoint never has to capture a simulator mid-episode and a resumed run replays
+exactly what an uninterrupted one would have done.
+"""
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+from tqdm import tqdm
+
+from srl.agents import make_agent
+from srl.envs import FrameStack, make_env
+from srl.errors import NonFiniteLoss, UserError
+from srl.train import checkpoint, seeding
+from srl.train.logger import Logger
+from srl.train.runinfo import write_run_info
+
+EVAL_SEED_OFFSET = 10_000  # evaluation episodes start from other initial states than training ones
+# Keys that may change between a run and its resumption without making it another run.
+RESUMABLE_KEYS = {"num_train_frames", "device", "replay_device", "save_video", "use_tb", "save_checkpoint",
+                  "checkpoint_every_frames", "runs_dir", "num_eval_episodes", "eval_every_frames"}
+
+
+def run_directory(cfg):
+    return Path(cfg.runs_dir) / cfg.experiment / cfg.task_name / cfg.agent.name / f"seed{cfg.seed}"
+
+
+def resolve_device(name):
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise UserError(f"device={name} was asked for but torch sees no CUDA device: use device=cpu or auto")
+    return torch.device(name)
+
+
+class Trainer:
+    def __init__(self, cfg, quiet=False):
+        self.cfg = cfg
+        self.quiet = quiet
+        self.run_dir = run_directory(cfg)
+        self.checkpoint_path = self.run_dir / "checkpoint.pt"
+        self.device = resolve_device(cfg.device)
+        self.action_repeat = cfg.action_repeat
+
+    # --- set-up ---
+    def _prepare_run_dir(self):
+        config_path = self.run_dir / "config.yaml"
+        resolved = OmegaConf.to_container(self.cfg, resolve=True)
+        if config_path.exists():
+            previous = OmegaConf.to_container(OmegaConf.load(config_path), resolve=True)
+            changed = [k for k in sorted(set(previous) | set(resolved))
+                       if k not in RESUMABLE_KEYS and previous.get(k) != resolved.get(k)]
+            if changed:
+                key = changed[0]
+                raise UserError(f"{self.run_dir} already holds a run with other settings ({key}: "
+                                f"{previous.get(key)} -> {resolved.get(key)}): pass experiment=<new name> for a "
+                                "separate run, or move that directory away")
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        OmegaConf.save(self.cfg, config_path)
+
+    def _build(self):
+        cfg = self.cfg
+        seeding.seed_everything(cfg.seed)
+        self.train_env = make_env(cfg, cfg.seed)
+        self.eval_env = make_env(cfg, cfg.seed + EVAL_SEED_OFFSET)
+        space = self.train_env.observation_space
+        obs_dtype = torch.uint8 if space.dtype == np.uint8 else torch.float32
+        obs_shape = (space.shape[0] * cfg.frame_stack, *space.shape[1:])
+        self.action_dim = self.train_env.action_space.shape[0]
+        self.agent = make_agent(cfg, obs_shape, obs_dtype, self.action_dim, self.device)
+        buffer_device = self.device if cfg.replay_device == "same" else torch.device("cpu")
+        from srl.data.replay import ReplayBuffer
+
+        self.buffer = ReplayBuffer(cfg.replay_buffer_size, space.shape, obs_dtype, self.action_dim,
+                                   frame_stack=cfg.frame_stack, nstep=cfg.nstep, discount=cfg.discount,
+                                   device=buffer_device, seed=cfg.seed)
+        self.action_rng = np.random.default_rng(cfg.seed)
+        self.step = 0
+        self.episode = 0
+        self.next_eval_frame = 0
+        self.next_checkpoint_frame = cfg.checkpoint_every_frames
+        self.last_eval_frame = None
+        self.last_checkpoint_frame = None
+        self.total_time = 0.0
+
+    @property
+    def frame(self):
+        return self.step * self.action_repeat
+
+    # --- the loop ---
+    def run(self):
+        """Train (or resume) until ``num_train_frames``; return the run directory."""
+        cfg = self.cfg
+        self._prepare_run_dir()
+        self._build()
+        state = checkpoint.load(self.checkpoint_path) if self.checkpoint_path.exists() else None
+        if state is not None:
+            self._restore(state)
+        episode_length = (cfg.max_episode_frames or 1000) // cfg.action_repeat
+        write_run_info(self.run_dir, {"device": str(self.device), "render": {
+            "fast_render": cfg.fast_render, "msaa": cfg.msaa, "gl": _gl_backend()},
+            "resumed_from_frame": self.frame if state is not None else None})
+        # Rows and events past the checkpoint (or all of them, without one) belong to lost work: drop them.
+        self.logger = Logger(self.run_dir, cfg.use_tb, resume_frame=self.frame)
+        self.logger.restore(state["logger"] if state is not None else {"train_rows": 0, "eval_rows": 0})
+        self._say(f"run directory {self.run_dir}" + (f", resumed at frame {self.frame}" if state else ""))
+        self._say(f"replay buffer: {self.buffer.bytes_per_transition(episode_length):,.0f} bytes per transition "
+                  f"on {self.buffer.device} (capacity {self.buffer.capacity:,})")
+        train_steps = cfg.num_train_frames // self.action_repeat
+        seed_steps = cfg.num_seed_frames // self.action_repeat
+        self._start = time.perf_counter()
+        self._bar = tqdm(total=cfg.num_train_frames, initial=self.frame, unit="frame", dynamic_ncols=True,
+                         disable=self.quiet, mininterval=1.0)
+        try:
+            if self.frame >= self.next_eval_frame:
+                self._evaluate()
+            while self.step < train_steps:
+                if not self._train_episode(train_steps, seed_steps):
+                    break  # the frame budget ended mid-episode
+                if self.frame >= self.next_eval_frame:
+                    self._evaluate()
+                if cfg.save_checkpoint and self.frame >= self.next_checkpoint_frame:
+                    self._save()
+            if self.last_eval_frame != self.frame:
+                self._evaluate()
+            if cfg.save_checkpoint:
+                self._save()
+        finally:
+            self._bar.close()
+            self.logger.close()
+            self.train_env.close()
+            self.eval_env.close()
+        return self.run_dir
+
+    def _train_episode(self, train_steps, seed_steps):
+        cfg = self.cfg
+        env, buffer, agent = self.train_env, self.buffer, self.agent
+        obs, _ = env.reset()
+        buffer.add_first(obs)
+        stack = FrameStack(cfg.frame_stack)
+        stacked = stack.reset(obs)
+        sums, count = {}, 0
+        episode_reward, episode_steps, started = 0.0, 0, time.perf_counter()
+        done = False
+        while self.step < train_steps and not done:
+            if self.step < seed_steps:
+                action = self.action_rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
+            else:
+                action = agent.act(stacked, self.step, eval_mode=False)
+            if self.step >= seed_steps and self.step % cfg.update_every_steps == 0:
+                metrics = agent.update(buffer.sample(cfg.batch_size, window=agent.window), self.step)
+                for key, value in metrics.items():
+                    sums[key] = sums[key] + value if key in sums else value
+                count += 1
+            obs, reward, terminated, truncated, _ = env.step(action)
+            buffer.add(action, reward, obs, terminated, truncated)
+            stacked = stack.push(obs)
+            episode_reward += reward
+            episode_steps += 1
+            self.step += 1
+            done = terminated or truncated
+        self._bar.update(episode_steps * self.action_repeat)
+        if not done:
+            return False
+        self.episode += 1
+        elapsed = time.perf_counter() - started
+        row = {"frame": self.frame, "step": self.step, "update": agent.num_updates, "episode": self.episode,
+               "episode_reward": episode_reward, "episode_length": episode_steps * self.action_repeat,
+               "buffer_size": len(buffer), "fps": episode_steps * self.action_repeat / max(elapsed, 1e-9),
+               "total_time": self._total_time()}
+        averaged = {key: (value / count).item() for key, value in sums.items()}
+        row.update(averaged)
+        self.logger.log("train", row)
+        self._bar.set_postfix(fps=f"{row['fps']:.0f}", R=f"{episode_reward:.1f}", refresh=False)
+        bad = [key for key, value in averaged.items() if not math.isfinite(value)]
+        if bad:
+            kept = f"frame {self.last_checkpoint_frame}" if self.last_checkpoint_frame is not None else "none yet"
+            raise NonFiniteLoss(f"{bad[0]} became {averaged[bad[0]]} in the episode ending at frame {self.frame}; "
+                                f"training stopped and the last checkpoint ({kept}) is intact: lower lr, or use "
+                                "precision=fp32, and relaunch")
+        return True
+
+    def _evaluate(self):
+        cfg, env = self.cfg, self.eval_env
+        rewards, lengths, frames = [], [], []
+        for index in range(cfg.num_eval_episodes):
+            obs, _ = env.reset()
+            stack = FrameStack(cfg.frame_stack)
+            stacked = stack.reset(obs)
+            record = cfg.save_video and index == 0
+            if record:
+                frames.append(env.render(256))
+            total, steps, done = 0.0, 0, False
+            while not done:
+                action = self.agent.act(stacked, self.step, eval_mode=True)
+                obs, reward, terminated, truncated, _ = env.step(action)
+                stacked = stack.push(obs)
+                total += reward
+                steps += 1
+                done = terminated or truncated
+                if record:
+                    frames.append(env.render(256))
+            rewards.append(total)
+            lengths.append(steps * self.action_repeat)
+        if cfg.num_eval_episodes:
+            row = {"frame": self.frame, "step": self.step, "update": self.agent.num_updates,
+                   "episode": self.episode, "episode_reward": float(np.mean(rewards)),
+                   "episode_length": float(np.mean(lengths)), "total_time": self._total_time()}
+            self.logger.log("eval", row)
+            self._bar.set_postfix(eval_R=f"{row['episode_reward']:.1f}", refresh=False)
+        if frames:
+            self._save_video(frames)
+        self.last_eval_frame = self.frame
+        while self.next_eval_frame <= self.frame:
+            self.next_eval_frame += cfg.eval_every_frames
+
+    def _save_video(self, frames):
+        import imageio
+
+        folder = self.run_dir / "videos"
+        folder.mkdir(exist_ok=True)
+        imageio.mimsave(folder / f"eval_{self.frame}.gif", frames, duration=1000 / 20, loop=0)
+
+    # --- checkpoints ---
+    def _save(self):
+        self.last_checkpoint_frame = self.frame
+        while self.next_checkpoint_frame <= self.frame:
+            self.next_checkpoint_frame += self.cfg.checkpoint_every_frames
+        state = {
+            "format": 1,
+            "counters": {"step": self.step, "episode": self.episode, "next_eval_frame": self.next_eval_frame,
+                         "next_checkpoint_frame": self.next_checkpoint_frame,
+                         "last_eval_frame": -1 if self.last_eval_frame is None else self.last_eval_frame,
+                         "total_time": self._total_time()},
+            "agent": self.agent.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "rng": seeding.rng_state(),
+            "action_rng": self.action_rng.bit_generator.state,
+            "train_env_rng": self.train_env.get_rng_state(),
+            "eval_env_rng": self.eval_env.get_rng_state(),
+            "logger": self.logger.state(),
+        }
+        checkpoint.save(state, self.checkpoint_path)
+
+    def _restore(self, state):
+        if state.get("format") != 1:
+            raise UserError(f"{self.checkpoint_path} was written by another version of srl: start a new experiment")
+        counters = state["counters"]
+        self.step, self.episode = int(counters["step"]), int(counters["episode"])
+        self.next_eval_frame = int(counters["next_eval_frame"])
+        self.next_checkpoint_frame = int(counters["next_checkpoint_frame"])
+        self.last_eval_frame = None if counters["last_eval_frame"] < 0 else int(counters["last_eval_frame"])
+        self.last_checkpoint_frame = self.frame
+        self.total_time = float(counters["total_time"])
+        try:
+            self.agent.load_state_dict(state["agent"])
+        except (KeyError, RuntimeError, ValueError) as error:
+            raise UserError(f"{self.checkpoint_path} does not match this agent's networks "
+                            f"({type(error).__name__}): use a new experiment name") from None
+        self.buffer.load_state_dict(state["buffer"])
+        seeding.set_rng_state(state["rng"])
+        self.action_rng.bit_generator.state = state["action_rng"]
+        self.train_env.set_rng_state(state["train_env_rng"])
+        self.eval_env.set_rng_state(state["eval_env_rng"])
+
+    # --- helpers ---
+    def _total_time(self):
+        return self.total_time + time.perf_counter() - self._start
+
+    def _say(self, message):
+        if not self.quiet:
+            tqdm.write(message)
+
+
+def _gl_backend():
+    import os
+
+    return os.environ.get("MUJOCO_GL", "unset")
