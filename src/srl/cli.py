@@ -19,10 +19,13 @@ def main(argv=None):
     train.add_argument("overrides", nargs="*", help="Hydra-style key=value overrides, e.g. agent=srl seed=3")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     commands.add_parser("doctor", help="render one frame per installed suite; print GL backend and versions")
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    flags = [item for item in extra if item.startswith("-")]
+    if flags or (extra and args.command != "train"):
+        parser.error(f"unrecognized arguments: {' '.join(flags or extra)}")
     try:
         if args.command == "train":
-            return _train(args.overrides, args.quiet)
+            return _train(args.overrides + extra, args.quiet)
         if args.command == "doctor":
             from srl.doctor import doctor
 

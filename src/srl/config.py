@@ -86,7 +86,7 @@ def available(group):
 
 
 def load_config(overrides=()):
-    overrides = list(overrides)
+    overrides = [_quote_call(override) for override in overrides]
     _check_group_choices(overrides)
     GlobalHydra.instance().clear()
     try:
@@ -139,6 +139,14 @@ def validate(cfg):
     if "/" in cfg.experiment or cfg.experiment in ("", ".", ".."):
         raise UserError(f"experiment={cfg.experiment!r} must be a plain name without '/'")
     parse_schedule(cfg.stddev_schedule)
+
+
+def _quote_call(override):
+    """``stddev_schedule=linear(1,0.1,500)`` as DrQ-v2 users type it; Hydra's grammar wants it quoted."""
+    key, sep, value = override.partition("=")
+    if sep and "(" in value and value[:1] not in "'\"":
+        return f"{key}='{value}'"
+    return override
 
 
 def _check_group_choices(overrides):

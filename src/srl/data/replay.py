@@ -174,7 +174,7 @@ class ReplayBuffer:
             "num_written": self.num_written,
             "episode_position": -1 if self._episode_position is None else self._episode_position,
             "generator": self.generator.get_state(),
-            **{name: getattr(self, name)[:stored].cpu() for name in
+            **{name: getattr(self, name)[:stored].cpu().clone() for name in
                ("obs", "action", "reward", "position", "last", "terminal")},
         }
 

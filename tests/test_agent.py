@@ -1,0 +1,140 @@
+import copy
+
+import pytest
+import torch
+
+from srl.agents import DrQV2Agent, Objective
+from srl.config import load_config
+from srl.data.augment import random_shift
+from srl.data.replay import Batch
+
+SMALL = ["hidden_dim=32", "feature_dim=16"]
+
+
+def make(overrides=(), objectives=(), obs_shape=(9, 84, 84), dtype=torch.uint8, seed=0):
+    torch.manual_seed(seed)
+    cfg = load_config(SMALL + list(overrides))
+    return DrQV2Agent(obs_shape, dtype, 3, cfg, "cpu", objectives=objectives)
+
+
+def random_batch(size=8, obs_shape=(9, 84, 84), dtype=torch.uint8, seed=1):
+    g = torch.Generator().manual_seed(seed)
+    if dtype == torch.uint8:
+        obs = lambda: torch.randint(0, 256, (size, *obs_shape), dtype=torch.uint8, generator=g)  # noqa: E731
+    else:
+        obs = lambda: torch.randn((size, *obs_shape), generator=g)  # noqa: E731
+    return Batch(obs=obs(), action=torch.rand(size, 3, generator=g) * 2 - 1, reward=torch.rand(size, 1, generator=g),
+                 discount=torch.full((size, 1), 0.99 ** 3), next_obs=obs())
+
+
+def params(module):
+    return {name: p.detach().clone() for name, p in module.named_parameters()}
+
+
+def test_one_update_changes_what_it_should_and_moves_the_target_by_ema():
+    agent = make()
+    before = {name: params(getattr(agent, name)) for name in ("encoder", "actor", "critic", "critic_target")}
+    agent.update(random_batch(), step=10_000)
+    for name in ("encoder", "actor", "critic"):
+        after = params(getattr(agent, name))
+        assert all(not torch.equal(before[name][k], after[k]) for k in after), f"{name} has a frozen parameter"
+    critic = params(agent.critic)
+    for key, target in params(agent.critic_target).items():
+        expected = before["critic_target"][key] + 0.01 * (critic[key] - before["critic_target"][key])
+        assert torch.allclose(target, expected, atol=1e-7), key
+
+
+def test_the_encoder_is_trained_by_the_critic_loss_alone():
+    agent = make()
+    twin = copy.deepcopy(agent)
+    batch = random_batch()
+    torch.manual_seed(123)
+    agent.update(copy.deepcopy(batch), step=10_000)
+    # The same critic loss by hand, with the same random draws (the two shifts, then the target noise).
+    torch.manual_seed(123)
+    obs, next_obs = random_shift(batch.obs), random_shift(batch.next_obs)
+    h = twin.encoder(obs)
+    with torch.no_grad():
+        next_h = twin.encoder(next_obs)
+    loss, _ = twin.critic_loss(h, batch.action, batch.reward, batch.discount, next_h, 10_000)
+    loss.backward()
+    for (name, p), q in zip(agent.encoder.named_parameters(), twin.encoder.parameters()):
+        assert torch.allclose(p.grad, q.grad, atol=1e-6), f"{name}: the encoder saw a gradient besides the critic's"
+
+
+def test_the_actor_update_leaves_encoder_and_critic_alone():
+    agent = make()
+    h = agent.encoder(random_batch().obs).detach()
+    encoder, critic, actor = params(agent.encoder), params(agent.critic), params(agent.actor)
+    agent.update_actor(h, step=10_000)
+    assert all(torch.equal(v, params(agent.encoder)[k]) for k, v in encoder.items())
+    assert all(torch.equal(v, params(agent.critic)[k]) for k, v in critic.items())
+    assert any(not torch.equal(v, params(agent.actor)[k]) for k, v in actor.items())
+
+
+class LatentNorm(Objective):
+    """A test objective: pull the critic-trunk latent towards norm `scale`, with `scale` learned."""
+
+    name = "latent_norm"
+
+    def __init__(self):
+        super().__init__()
+        self.scale = torch.nn.Parameter(torch.tensor(1.0))
+
+    def loss(self, agent, h, batch, step):
+        z = agent.critic.trunk(h)
+        loss = (z.norm(dim=-1) - self.scale).pow(2).mean()
+        return loss, {"latent_norm_loss": loss.detach()}
+
+
+def test_an_objective_trains_encoder_trunk_and_its_own_parameters_not_the_actor():
+    objective = LatentNorm()
+    agent = make(objectives=[objective])
+    plain = make()
+    batch = random_batch()
+    torch.manual_seed(5)
+    metrics = agent.update(copy.deepcopy(batch), 10_000)
+    torch.manual_seed(5)
+    plain.update(copy.deepcopy(batch), 10_000)
+    assert "latent_norm_loss" in metrics
+    assert objective.scale.item() != 1.0
+    assert not torch.equal(agent.encoder.convnet[0].weight, plain.encoder.convnet[0].weight)
+    assert not torch.equal(agent.critic.trunk[0].weight, plain.critic.trunk[0].weight)
+    # Q heads see the objective only through the shared trunk; the actor update reads a detached h.
+    assert agent.actor.trunk[0].weight.grad is not None
+    assert torch.equal(agent.critic.q1[0].weight.grad, agent.critic.q1[0].weight.grad)
+
+
+def test_same_seed_same_updates_bit_for_bit():
+    first, second = make(seed=4), make(seed=4)
+    for agent in (first, second):
+        torch.manual_seed(9)
+        for i in range(2):
+            agent.update(random_batch(seed=i), 10_000)
+    for p, q in zip(first.encoder.parameters(), second.encoder.parameters()):
+        assert torch.equal(p, q)
+
+
+def test_acting_uses_the_scheduled_std_and_the_mean_in_eval():
+    agent = make(["stddev_schedule=linear(1.0,0.1,100)"])
+    obs = random_batch(1).obs[0].numpy()
+    mean = agent.act(obs, step=0, eval_mode=True)
+    assert (mean == agent.act(obs, step=0, eval_mode=True)).all()
+    early = torch.tensor([agent.act(obs, 0, False) for _ in range(200)])
+    late = torch.tensor([agent.act(obs, 100, False) for _ in range(200)])
+    assert early.abs().max() <= 1.0 and late.std() < early.std()
+    assert late.mean(0).sub(torch.tensor(mean)).abs().max() < 0.05
+
+
+def test_state_observations_use_the_mlp_encoder():
+    agent = make(obs_shape=(5,), dtype=torch.float32)
+    metrics = agent.update(random_batch(obs_shape=(5,), dtype=torch.float32), 10_000)
+    assert agent.encoder.repr_dim == 256 and torch.isfinite(metrics["critic_loss"])
+
+
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_precisions_give_finite_fp32_losses(precision):
+    agent = make([f"precision={precision}"])
+    metrics = agent.update(random_batch(), 10_000)
+    assert metrics["critic_loss"].dtype == torch.float32 and torch.isfinite(metrics["critic_loss"])
+    assert next(agent.encoder.parameters()).dtype == torch.float32

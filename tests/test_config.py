@@ -1,0 +1,75 @@
+import subprocess
+import sys
+
+import pytest
+
+from srl.config import available, load_config
+from srl.errors import UserError
+
+DRQV2_TASKS = """acrobot_swingup cartpole_balance cartpole_balance_sparse cartpole_swingup cartpole_swingup_sparse
+cheetah_run cup_catch finger_spin finger_turn_easy finger_turn_hard hopper_hop hopper_stand humanoid_run
+humanoid_stand humanoid_walk pendulum_swingup quadruped_run quadruped_walk reach_duplo reacher_easy reacher_hard
+walker_run walker_stand walker_walk""".split()
+
+
+def test_defaults_follow_table3():
+    cfg = load_config([])
+    assert cfg.task_name == "dmc/walker_walk" and cfg.agent.name == "drqv2"
+    assert cfg.replay_buffer_size == 200_000 and cfg.batch_size == 512 and cfg.nstep == 3
+    assert (cfg.frame_stack, cfg.action_repeat, cfg.discount, cfg.lr) == (3, 2, 0.99, 1e-4)
+    assert (cfg.feature_dim, cfg.hidden_dim, cfg.critic_target_tau) == (50, 1024, 0.01)
+    assert (cfg.num_seed_frames, cfg.num_eval_episodes) == (4000, 10)
+
+
+def test_every_drqv2_task_has_a_preset():
+    assert set(available("task")) >= {f"dmc/{name}" for name in DRQV2_TASKS}
+
+
+@pytest.mark.parametrize("task,frames,schedule,batch", [
+    ("dmc/walker_walk", 1_100_000, "linear(1.0,0.1,100000)", 512),
+    ("dmc/walker_run", 3_100_000, "linear(1.0,0.1,500000)", 512),
+    ("dmc/cartpole_swingup_sparse", 3_100_000, "linear(1.0,0.1,500000)", 256),
+    ("dmc/humanoid_run", 30_100_000, "linear(1.0,0.1,2000000)", 256),
+])
+def test_task_presets(task, frames, schedule, batch):
+    cfg = load_config([f"task={task}"])
+    assert (cfg.num_train_frames, cfg.stddev_schedule, cfg.batch_size) == (frames, schedule, batch)
+
+
+def test_overrides_win_over_presets():
+    cfg = load_config(["task=dmc/walker_walk", "batch_size=64", "seed=3", "lr=3e-4"])
+    assert (cfg.batch_size, cfg.seed, cfg.lr) == (64, 3, 3e-4)
+    assert load_config(["task=dmc/humanoid_walk"]).lr == 8e-5
+
+
+@pytest.mark.parametrize("overrides,words", [
+    (["task=dmc/walker_fly"], "unknown task"),
+    (["task=gym/foo"], "unknown task"),
+    (["agent=ppo"], "unknown agent"),
+    (["batch_size=-4"], "batch_size"),
+    (["batch_size=abc"], "batch_size"),
+    (["frame_stack=0"], "frame_stack"),
+    (["stddev_schedule=linear(1,2)"], "schedule"),
+    (["discount=1.5"], "discount"),
+    (["obs=rgbd"], "obs"),
+    (["precision=fp8"], "precision"),
+    (["no_such_key=1"], "unknown config key"),
+    (["seed"], "key=value"),
+    (["experiment=a/b"], "experiment"),
+])
+def test_bad_values_are_refused_with_one_sentence(overrides, words):
+    with pytest.raises(UserError) as info:
+        load_config(overrides)
+    message = str(info.value)
+    assert words in message
+    assert "\n" not in message
+
+
+def test_cli_prints_one_sentence_and_creates_nothing(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "srl.cli", "train", "task=dmc/nope", f"runs_dir={tmp_path}/r"],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert result.stderr.startswith("srl: error: unknown task 'dmc/nope'")
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in result.stderr
+    assert not (tmp_path / "r").exists()

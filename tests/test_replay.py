@@ -1,0 +1,187 @@
+"""The replay buffer against a brute-force reading of the same episodes."""
+
+import numpy as np
+import pytest
+import torch
+
+from srl.data.replay import ReplayBuffer
+
+GAMMA = 0.9
+
+
+def make_episodes(rng, count, open_last=True):
+    """Random episodes; each observation is [episode id, t] so a sample tells where it came from."""
+    episodes = []
+    for index in range(count):
+        length = int(rng.integers(1, 12))
+        ending = "open" if open_last and index == count - 1 else rng.choice(["terminated", "truncated"])
+        episodes.append({
+            "id": index, "length": length, "ending": ending,
+            "obs": [np.array([index, t], np.float32) for t in range(length + 1)],
+            "action": [None] + [rng.uniform(-1, 1, 2).astype(np.float32) for _ in range(length)],
+            "reward": [0.0] + [float(rng.normal()) for _ in range(length)],
+        })
+    return episodes
+
+
+def fill(buffer, episodes):
+    for episode in episodes:
+        buffer.add_first(episode["obs"][0])
+        for t in range(1, episode["length"] + 1):
+            final = t == episode["length"]
+            buffer.add(episode["action"][t], episode["reward"][t], episode["obs"][t],
+                       terminated=final and episode["ending"] == "terminated",
+                       truncated=final and episode["ending"] == "truncated")
+
+
+def brute_force(episode, t, k, n, window):
+    """What a sample starting at observation t of this episode must contain."""
+    length = episode["length"]
+    steps = min(n, length - t)
+    stack = lambda u: np.concatenate([episode["obs"][max(u - back, 0)] for back in range(k - 1, -1, -1)])  # noqa
+    ret = sum(GAMMA**i * episode["reward"][t + 1 + i] for i in range(steps))
+    terminal = episode["ending"] == "terminated" and t + steps == length
+    expected = {"obs": stack(t), "action": episode["action"][t + 1], "reward": ret,
+                "discount": 0.0 if terminal else GAMMA**steps, "next_obs": stack(t + steps)}
+    if window:
+        inside = [t + j <= length for j in range(1, window + 1)]
+        expected["window_mask"] = np.array(inside, np.float32)
+        expected["window_obs"] = np.stack([stack(min(t + j, length)) for j in range(1, window + 1)])
+        expected["window_action"] = np.stack([episode["action"][t + j] if ok else np.zeros(2, np.float32)
+                                              for j, ok in zip(range(1, window + 1), inside)])
+        expected["window_reward"] = np.array([episode["reward"][t + j] if ok else 0.0
+                                              for j, ok in zip(range(1, window + 1), inside)], np.float32)
+    return expected
+
+
+def valid_starts(episodes, n, lookahead, first_kept=None):
+    starts = set()
+    for episode in episodes:
+        for t in range(episode["length"]):
+            if episode["ending"] == "open" and t + lookahead > episode["length"]:
+                continue
+            if first_kept is not None and (episode["id"], t) not in first_kept:
+                continue
+            starts.add((episode["id"], t))
+    return starts
+
+
+@pytest.mark.parametrize("k,n,window", [(3, 3, 0), (1, 1, 0), (2, 5, 2), (3, 3, 4)])
+def test_samples_match_brute_force_and_cover_every_valid_start(k, n, window):
+    rng = np.random.default_rng(k * 100 + n * 10 + window)
+    episodes = make_episodes(rng, 30)
+    buffer = ReplayBuffer(10_000, (2,), torch.float32, 2, frame_stack=k, nstep=n, discount=GAMMA, seed=0)
+    fill(buffer, episodes)
+    seen = set()
+    for _ in range(40):
+        batch = buffer.sample(64, window=window)
+        for i in range(64):
+            episode_id, t = (int(v) for v in batch.obs[i, -2:])
+            seen.add((episode_id, t))
+            expected = brute_force(episodes[episode_id], t, k, n, window)
+            for key, value in expected.items():
+                got = getattr(batch, key)[i].numpy()
+                np.testing.assert_allclose(got, np.reshape(value, got.shape), rtol=1e-5, atol=1e-6, err_msg=key)
+    assert seen == valid_starts(episodes, n, max(n, window))
+
+
+def test_short_return_at_episode_end_and_termination():
+    buffer = ReplayBuffer(100, (2,), torch.float32, 2, frame_stack=1, nstep=3, discount=GAMMA, seed=0)
+    episode = {"id": 0, "length": 2, "ending": "terminated", "obs": [np.array([0, t], np.float32) for t in range(3)],
+               "action": [None, np.ones(2, np.float32), -np.ones(2, np.float32)], "reward": [0.0, 1.0, 2.0]}
+    fill(buffer, [episode])
+    batch = buffer.sample(200)
+    for i in range(200):
+        t = int(batch.obs[i, 1])
+        if t == 0:  # two steps to the terminal: R = 1 + 0.9 * 2, no bootstrap
+            assert batch.reward[i].item() == pytest.approx(1 + GAMMA * 2)
+        else:
+            assert batch.reward[i].item() == pytest.approx(2.0)
+        assert batch.discount[i].item() == 0.0
+
+
+def test_truncation_bootstraps_from_the_final_observation():
+    buffer = ReplayBuffer(100, (2,), torch.float32, 2, frame_stack=1, nstep=3, discount=GAMMA, seed=0)
+    episode = {"id": 0, "length": 1, "ending": "truncated", "obs": [np.array([0, t], np.float32) for t in range(2)],
+               "action": [None, np.ones(2, np.float32)], "reward": [0.0, 5.0]}
+    fill(buffer, [episode])
+    batch = buffer.sample(4)
+    assert torch.all(batch.discount == GAMMA) and torch.all(batch.reward == 5.0)
+    assert torch.all(batch.next_obs[:, 1] == 1)
+
+
+def test_frame_stack_repeats_the_first_frame_and_never_crosses_episodes():
+    rng = np.random.default_rng(0)
+    episodes = make_episodes(rng, 50)
+    buffer = ReplayBuffer(10_000, (2,), torch.float32, 2, frame_stack=4, nstep=1, discount=GAMMA, seed=1)
+    fill(buffer, episodes)
+    batch = buffer.sample(2000)
+    frames = batch.obs.reshape(2000, 4, 2)
+    assert torch.all(frames[:, :, 0] == frames[:, -1:, 0]), "a stack mixes two episodes"
+    t = frames[:, -1, 1]
+    expected = torch.clamp(t[:, None] - torch.arange(3, -1, -1), min=0)
+    assert torch.equal(frames[:, :, 1], expected)
+
+
+def test_ring_eviction_never_serves_overwritten_frames():
+    rng = np.random.default_rng(3)
+    episodes = make_episodes(rng, 200)
+    buffer = ReplayBuffer(64, (2,), torch.float32, 2, frame_stack=3, nstep=3, discount=GAMMA, seed=2)
+    fill(buffer, episodes)
+    total = sum(e["length"] + 1 for e in episodes)
+    kept_entries = set()
+    g = 0
+    for episode in episodes:
+        for t in range(episode["length"] + 1):
+            if g >= total - 64:
+                kept_entries.add((episode["id"], t))
+            g += 1
+    # A start is servable only if every frame its stack needs is still stored.
+    servable = {(e, t) for (e, t) in kept_entries if all((e, max(t - b, 0)) in kept_entries for b in range(3))}
+    seen = set()
+    for _ in range(50):
+        batch = buffer.sample(32)
+        for i in range(32):
+            episode_id, t = (int(v) for v in batch.obs[i, -2:])
+            seen.add((episode_id, t))
+            expected = brute_force(episodes[episode_id], t, 3, 3, 0)
+            np.testing.assert_allclose(batch.obs[i].numpy(), expected["obs"])
+            np.testing.assert_allclose(batch.next_obs[i].numpy(), expected["next_obs"])
+            np.testing.assert_allclose(batch.reward[i].item(), expected["reward"], rtol=1e-5)
+    assert seen == valid_starts(episodes, 3, 3, first_kept=servable)
+
+
+def test_pixel_frames_are_stored_once():
+    buffer = ReplayBuffer(1000, (3, 84, 84), torch.uint8, 6, frame_stack=3, nstep=3, seed=0)
+    frame_bytes = 3 * 84 * 84
+    assert buffer.bytes_per_transition(episode_length=500) / frame_bytes < 1.05
+    frames = [np.full((3, 84, 84), t, np.uint8) for t in range(11)]
+    buffer.add_first(frames[0])
+    for t in range(1, 11):
+        buffer.add(np.zeros(6), 0.0, frames[t], terminated=False, truncated=t == 10)
+    batch = buffer.sample(16)
+    assert batch.obs.shape == (16, 9, 84, 84) and batch.obs.dtype == torch.uint8
+
+
+def test_state_dict_round_trip_resumes_the_same_samples():
+    rng = np.random.default_rng(5)
+    episodes = make_episodes(rng, 20)
+    a = ReplayBuffer(500, (2,), torch.float32, 2, frame_stack=3, nstep=3, discount=GAMMA, seed=7)
+    fill(a, episodes[:15])
+    a.sample(32)
+    b = ReplayBuffer(500, (2,), torch.float32, 2, frame_stack=3, nstep=3, discount=GAMMA, seed=99)
+    b.load_state_dict(a.state_dict())
+    fill(a, episodes[15:])
+    fill(b, episodes[15:])
+    for x, y in zip(vars(a.sample(32, window=2)).values(), vars(b.sample(32, window=2)).values()):
+        assert torch.equal(x, y)
+
+
+def test_an_open_episode_is_closed_when_a_new_one_starts():
+    buffer = ReplayBuffer(100, (2,), torch.float32, 2, frame_stack=1, nstep=3, discount=GAMMA, seed=0)
+    buffer.add_first(np.array([0, 0], np.float32))
+    buffer.add(np.zeros(2), 1.0, np.array([0, 1], np.float32), False, False)
+    buffer.add_first(np.array([1, 0], np.float32))
+    buffer.add(np.zeros(2), 1.0, np.array([1, 1], np.float32), False, True)
+    batch = buffer.sample(50)
+    assert torch.all(batch.obs[:, 0] == batch.next_obs[:, 0])  # no sample runs from episode 0 into 1
