@@ -1,5 +1,6 @@
 import copy
 
+import numpy as np
 import pytest
 import torch
 
@@ -120,8 +121,8 @@ def test_acting_uses_the_scheduled_std_and_the_mean_in_eval():
     obs = random_batch(1).obs[0].numpy()
     mean = agent.act(obs, step=0, eval_mode=True)
     assert (mean == agent.act(obs, step=0, eval_mode=True)).all()
-    early = torch.tensor([agent.act(obs, 0, False) for _ in range(200)])
-    late = torch.tensor([agent.act(obs, 100, False) for _ in range(200)])
+    early = torch.tensor(np.array([agent.act(obs, 0, False) for _ in range(200)]))
+    late = torch.tensor(np.array([agent.act(obs, 100, False) for _ in range(200)]))
     assert early.abs().max() <= 1.0 and late.std() < early.std()
     assert late.mean(0).sub(torch.tensor(mean)).abs().max() < 0.05
 

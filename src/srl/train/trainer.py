@@ -50,7 +50,8 @@ class Trainer:
         self.action_repeat = cfg.action_repeat
 
     # --- set-up ---
-    def _prepare_run_dir(self):
+    def _check_run_dir(self):
+        """Refuse to resume a directory that holds a different run (before anything is written)."""
         config_path = self.run_dir / "config.yaml"
         resolved = OmegaConf.to_container(self.cfg, resolve=True)
         if config_path.exists():
@@ -62,8 +63,6 @@ class Trainer:
                 raise UserError(f"{self.run_dir} already holds a run with other settings ({key}: "
                                 f"{previous.get(key)} -> {resolved.get(key)}): pass experiment=<new name> for a "
                                 "separate run, or move that directory away")
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        OmegaConf.save(self.cfg, config_path)
 
     def _build(self):
         cfg = self.cfg
@@ -98,8 +97,10 @@ class Trainer:
     def run(self):
         """Train (or resume) until ``num_train_frames``; return the run directory."""
         cfg = self.cfg
-        self._prepare_run_dir()
-        self._build()
+        self._check_run_dir()
+        self._build()  # environments first: a missing suite or GL backend fails before any file is written
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        OmegaConf.save(self.cfg, self.run_dir / "config.yaml")
         state = checkpoint.load(self.checkpoint_path) if self.checkpoint_path.exists() else None
         if state is not None:
             self._restore(state)
@@ -154,6 +155,8 @@ class Trainer:
                 action = self.action_rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
             else:
                 action = agent.act(stacked, self.step, eval_mode=False)
+                if not np.isfinite(action).all():  # NaN weights: the simulator would fail next, less clearly
+                    self._stop_non_finite("the policy's action", action)
             if self.step >= seed_steps and self.step % cfg.update_every_steps == 0:
                 metrics = agent.update(buffer.sample(cfg.batch_size, window=agent.window), self.step)
                 for key, value in metrics.items():
@@ -181,11 +184,13 @@ class Trainer:
         self._bar.set_postfix(fps=f"{row['fps']:.0f}", R=f"{episode_reward:.1f}", refresh=False)
         bad = [key for key, value in averaged.items() if not math.isfinite(value)]
         if bad:
-            kept = f"frame {self.last_checkpoint_frame}" if self.last_checkpoint_frame is not None else "none yet"
-            raise NonFiniteLoss(f"{bad[0]} became {averaged[bad[0]]} in the episode ending at frame {self.frame}; "
-                                f"training stopped and the last checkpoint ({kept}) is intact: lower lr, or use "
-                                "precision=fp32, and relaunch")
+            self._stop_non_finite(bad[0], averaged[bad[0]])
         return True
+
+    def _stop_non_finite(self, what, value):
+        kept = f"frame {self.last_checkpoint_frame}" if self.last_checkpoint_frame is not None else "none yet"
+        raise NonFiniteLoss(f"{what} became {value} by frame {self.frame}; training stopped and the last "
+                            f"checkpoint ({kept}) is intact: lower lr, or use precision=fp32, and relaunch")
 
     def _evaluate(self):
         cfg, env = self.cfg, self.eval_env

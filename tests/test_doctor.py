@@ -1,0 +1,33 @@
+import subprocess
+import sys
+
+
+def test_doctor_renders_dmc_and_names_the_backend():
+    result = subprocess.run([sys.executable, "-m", "srl.cli", "doctor"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "MUJOCO_GL=egl" in result.stdout
+    assert "dmc: rendered a 3x84x84 uint8 frame" in result.stdout
+    assert "mujoco" in result.stdout and "3.3.0" in result.stdout
+
+
+def test_doctor_says_what_to_install_when_rendering_fails():
+    env = {"MUJOCO_GL": "glfw", "PATH": "/usr/bin:/bin", "DISPLAY": ""}
+    result = subprocess.run([sys.executable, "-m", "srl.cli", "doctor"], capture_output=True, text=True,
+                            timeout=300, env=env)
+    assert result.returncode == 1
+    line = next(l for l in result.stdout.splitlines() if l.startswith("dmc:"))
+    assert "cannot render with MUJOCO_GL=glfw" in line and "apt-get install" in line
+
+
+BLOCK_DM_CONTROL = "import sys; sys.modules['dm_control'] = None; from srl.cli import main; sys.exit(main({}))"
+
+
+def test_a_missing_suite_is_one_sentence_with_the_install_command(tmp_path):
+    doctor = subprocess.run([sys.executable, "-c", BLOCK_DM_CONTROL.format("['doctor']")], capture_output=True,
+                            text=True, timeout=300)
+    assert "dmc: not installed; pip install -e '.[dmc]' adds it" in doctor.stdout
+    train = subprocess.run([sys.executable, "-c", BLOCK_DM_CONTROL.format(
+        f"['train', 'runs_dir={tmp_path}', 'num_train_frames=100']")], capture_output=True, text=True, timeout=300)
+    assert train.returncode == 2 and not any(tmp_path.iterdir())
+    assert train.stderr.strip() == ("srl: error: the dmc suite is not installed (dm_control is missing): "
+                                    "run pip install -e '.[dmc]'")

@@ -1,0 +1,157 @@
+"""Whole runs through the real trainer, dm_control pixels and files on disk."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from srl.config import load_config
+from srl.train import checkpoint
+from srl.train.trainer import Trainer
+
+TIMING = {"fps", "total_time"}
+
+
+def rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def without_timing(table):
+    return [{k: v for k, v in row.items() if k not in TIMING} for row in table]
+
+
+def srl(args, **kwargs):
+    return subprocess.run([sys.executable, "-m", "srl.cli", "train", "--quiet", *args], capture_output=True,
+                          text=True, timeout=600, **kwargs)
+
+
+def test_a_tiny_run_writes_its_files(tiny):
+    run_dir = Trainer(load_config(tiny + ["save_video=true"]), quiet=True).run()
+    train, evals = rows(run_dir / "train.csv"), rows(run_dir / "eval.csv")
+    assert [int(r["frame"]) for r in train] == [100, 200, 300, 400, 500, 600]
+    for column in ("frame", "step", "update", "episode", "episode_reward", "fps", "total_time", "critic_loss",
+                   "actor_loss", "buffer_size"):
+        assert column in train[0]
+    assert int(train[-1]["step"]) == 300 and int(train[-1]["episode"]) == 6
+    assert int(train[-1]["update"]) == (300 - 50) // 2
+    assert [int(r["frame"]) for r in evals] == [0, 200, 400, 600]
+    assert all(float(r["episode_length"]) == 100 for r in evals)
+    saved = OmegaConf.load(run_dir / "config.yaml")
+    assert saved.batch_size == 8 and saved.task_name == "dmc/cartpole_balance"
+    info = json.loads((run_dir / "run_info.json").read_text())
+    assert {"torch", "mujoco", "dm_control"} <= set(info["packages"]) and info["git_revision"]
+    assert info["render"] == {"fast_render": True, "msaa": False, "gl": os.environ["MUJOCO_GL"]}
+    assert any((run_dir / "tb").iterdir())
+    assert (run_dir / "videos" / "eval_0.gif").stat().st_size > 1000
+    state = checkpoint.load(run_dir / "checkpoint.pt")
+    assert state["counters"]["step"] == 300 and state["buffer"]["num_written"] == 306
+    assert str(run_dir).endswith("cartpole_balance/drqv2/seed1")
+
+
+def test_a_killed_run_resumes_to_the_same_weights_and_logs(tiny, tmp_path):
+    reference = Trainer(load_config(tiny + ["experiment=whole"]), quiet=True).run()
+    args = tiny + ["experiment=killed"]
+    process = subprocess.Popen([sys.executable, "-m", "srl.cli", "train", "--quiet", *args],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    killed_dir = tmp_path / "runs" / "killed" / "dmc" / "cartpole_balance" / "drqv2" / "seed1"
+    deadline = time.time() + 300
+    while not (killed_dir / "checkpoint.pt").exists() and process.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)  # let it run on past the checkpoint, into work that will be lost
+    assert process.poll() is None, "the run ended before it could be killed"
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    interrupted = checkpoint.load(killed_dir / "checkpoint.pt")["counters"]["step"]
+    assert 0 < interrupted < 300
+    result = srl(args)
+    assert result.returncode == 0, result.stderr
+    whole, resumed = checkpoint.load(reference / "checkpoint.pt"), checkpoint.load(killed_dir / "checkpoint.pt")
+    for part in ("encoder", "actor", "critic", "critic_target", "encoder_opt", "critic_opt"):
+        flat_a, flat_b = _flatten(whole["agent"][part]), _flatten(resumed["agent"][part])
+        assert flat_a.keys() == flat_b.keys()
+        for key in flat_a:
+            assert torch.equal(flat_a[key], flat_b[key]) or (flat_a[key].isnan().all() and flat_b[key].isnan().all()), \
+                f"{part}.{key} differs after resuming"
+    for name in ("train.csv", "eval.csv"):
+        assert without_timing(rows(reference / name)) == without_timing(rows(killed_dir / name)), name
+
+
+def _flatten(tree, prefix=""):
+    out = {}
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            out.update(_flatten(value, f"{prefix}{key}."))
+    elif isinstance(tree, (list, tuple)):
+        for index, value in enumerate(tree):
+            out.update(_flatten(value, f"{prefix}{index}."))
+    else:
+        out[prefix] = tree if isinstance(tree, torch.Tensor) else torch.tensor(float("nan") if tree is None else tree)
+    return out
+
+
+def test_a_corrupted_checkpoint_is_one_sentence_and_is_kept(tiny, tmp_path):
+    run_dir = Trainer(load_config(tiny + ["num_train_frames=200"]), quiet=True).run()
+    path = run_dir / "checkpoint.pt"
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    result = srl(tiny + ["num_train_frames=400"])
+    assert result.returncode == 2
+    assert result.stderr.startswith("srl: error: the checkpoint") and "cannot be read" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+    assert path.read_bytes() == data[: len(data) // 2]
+
+
+def test_a_pickled_object_in_a_checkpoint_is_not_executed(tiny, tmp_path):
+    run_dir = Trainer(load_config(tiny + ["num_train_frames=200"]), quiet=True).run()
+    marker = tmp_path / "pwned"
+    torch.save({"format": 1, "evil": _Exploit(str(marker))}, run_dir / "checkpoint.pt")
+    result = srl(tiny + ["num_train_frames=400"])
+    assert result.returncode == 2 and "cannot be read" in result.stderr
+    assert not marker.exists()
+
+
+class _Exploit:
+    def __init__(self, path):
+        self.path = path
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_a_non_finite_loss_stops_with_one_sentence_and_keeps_the_checkpoint(tiny):
+    # Updates start after the frame-200 checkpoint; an absurd learning rate then blows the weights up.
+    args = tiny + ["num_seed_frames=300", "lr=1e30", "num_train_frames=2000"]
+    result = srl(args)
+    assert result.returncode == 1, result.stderr
+    assert result.stderr.startswith("srl: stopped: ") and "became" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    run_dir = load_config(args)
+    state = checkpoint.load(os.path.join(run_dir.runs_dir, "default/dmc/cartpole_balance/drqv2/seed1/checkpoint.pt"))
+    assert state["counters"]["step"] == 100 and state["agent"]["num_updates"] == 0
+
+
+def test_relaunching_with_other_settings_is_refused(tiny):
+    Trainer(load_config(tiny + ["num_train_frames=200"]), quiet=True).run()
+    result = srl(tiny + ["num_train_frames=200", "batch_size=16"])
+    assert result.returncode == 2 and "batch_size: 8 -> 16" in result.stderr
+    extended = srl(tiny + ["num_train_frames=400"])  # a longer budget is the same run, resumed
+    assert extended.returncode == 0, extended.stderr
+
+
+@pytest.mark.parametrize("obs", ["pixels", "states"])
+def test_seeded_runs_repeat_bit_for_bit(tiny, obs):
+    overrides = tiny + [f"obs={obs}", "num_train_frames=300", "save_checkpoint=true"]
+    first = Trainer(load_config(overrides + ["experiment=a"]), quiet=True).run()
+    second = Trainer(load_config(overrides + ["experiment=b"]), quiet=True).run()
+    a, b = checkpoint.load(first / "checkpoint.pt"), checkpoint.load(second / "checkpoint.pt")
+    for key, value in _flatten(a["agent"]["encoder"]).items():
+        assert torch.equal(value, _flatten(b["agent"]["encoder"])[key])
+    assert without_timing(rows(first / "train.csv")) == without_timing(rows(second / "train.csv"))
