@@ -13,6 +13,8 @@ Objectives add their losses to L_Q before the one backward; the actor never trai
 
 import contextlib
 import copy
+import ctypes
+import sys
 
 import torch
 import torch.nn.functional as F
@@ -21,6 +23,33 @@ from srl.data.augment import random_shift
 from srl.nets.actor_critic import Actor, Critic
 from srl.nets.encoders import make_encoder
 from srl.utils.schedule import parse_schedule
+
+
+_M_TRIM_THRESHOLD, _M_MMAP_MAX = -1, -4
+_freed_memory_kept = False
+
+
+def keep_freed_memory():
+    """Let glibc's malloc keep freed memory for reuse instead of handing it back to the kernel.
+
+    glibc serves every block above 32 MB with a fresh ``mmap`` and unmaps it on free. On the CPU one
+    update at batch 256 allocates ~1.6 GB of such blocks (conv activations, their gradients, the float
+    batch), so each update page-faults ~400k pages the kernel must zero: a third of the update's time.
+    With mmap off and no trimming, freed blocks are recycled from the heap. Process-wide and numerically
+    irrelevant; the resident size then stays at its peak. No-op elsewhere than glibc, and done once.
+    """
+    global _freed_memory_kept
+    if _freed_memory_kept or not sys.platform.startswith("linux"):
+        return
+    _freed_memory_kept = True
+    try:
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # musl and other libcs without mallopt
+        return
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    mallopt(_M_MMAP_MAX, 0)
+    mallopt(_M_TRIM_THRESHOLD, 2 ** 31 - 1)
 
 
 class DrQV2Agent:
@@ -44,6 +73,8 @@ class DrQV2Agent:
         self.objective_opt = torch.optim.Adam(objective_params, lr=cfg.lr) if objective_params else None
         self.precision = cfg.precision
         self.num_updates = 0
+        if self.device.type == "cpu":
+            keep_freed_memory()
 
     @property
     def window(self):
@@ -123,7 +154,9 @@ class DrQV2Agent:
             q1, q2 = self.critic(h, action)
             loss = -torch.min(q1, q2).float().mean()
         self.actor_opt.zero_grad(set_to_none=True)
-        loss.backward()
+        # Only the actor's gradients: the critic's would be computed and thrown away (the next update's
+        # zero_grad clears them), and h is detached, so the encoder sees nothing either way.
+        loss.backward(inputs=[p for p in self.actor.parameters() if p.requires_grad])
         self.actor_opt.step()
         return {"actor_loss": loss.detach(), "actor_logprob": dist.log_prob(action).sum(-1).float().mean().detach(),
                 "actor_ent": dist.entropy().sum(-1).float().mean().detach()}

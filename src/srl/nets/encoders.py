@@ -7,16 +7,21 @@ from srl.nets.init import weight_init
 
 
 class PixelEncoder(nn.Module):
-    """4 convs of 32 channels, 3x3, strides 2,1,1,1, ReLU after each: (k*3)x84x84 -> 32x35x35 = 39200."""
+    """4 convs of 32 channels, 3x3, strides 2,1,1,1, ReLU after each: (k*3)x84x84 -> 32x35x35 = 39200.
+
+    The ReLUs work in place on the fresh conv outputs (a conv's backward needs its input, not its output),
+    and the uint8 -> float conversion writes straight into the channels-last layout: the same values as
+    ``(obs.float() / 255 - 0.5).contiguous(memory_format=channels_last)``, with two fewer copies of the batch.
+    """
 
     def __init__(self, obs_shape, channels_last=True):
         super().__init__()
         self.channels_last = channels_last
         self.convnet = nn.Sequential(
-            nn.Conv2d(obs_shape[0], 32, 3, stride=2), nn.ReLU(),
-            nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(),
-            nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(),
-            nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(),
+            nn.Conv2d(obs_shape[0], 32, 3, stride=2), nn.ReLU(inplace=True),
+            nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(inplace=True),
+            nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(inplace=True),
+            nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(inplace=True),
         )
         with torch.no_grad():
             self.repr_dim = self.convnet(torch.zeros(1, *obs_shape)).numel()
@@ -25,13 +30,19 @@ class PixelEncoder(nn.Module):
             self.to(memory_format=torch.channels_last)
 
     def forward(self, obs):
-        x = obs.float() / 255.0 - 0.5
-        if self.channels_last:
-            x = x.contiguous(memory_format=torch.channels_last)
-        h = self.convnet(x)
+        h = self.convnet(self.normalize(obs))
         # Flatten in (H, W, C) order whatever the memory format: free for channels-last tensors, and the
         # same function either way.
         return h.permute(0, 2, 3, 1).reshape(h.shape[0], -1)
+
+    def normalize(self, obs):
+        """uint8 frames -> float32 in [-0.5, 0.5]: ``obs / 255 - 0.5``, in the convs' memory format."""
+        if obs.dtype == torch.float32 or obs.requires_grad:
+            x = obs.float() / 255.0 - 0.5  # never write into the caller's tensor
+            return x.contiguous(memory_format=torch.channels_last) if self.channels_last else x
+        memory_format = torch.channels_last if self.channels_last else torch.contiguous_format
+        x = torch.empty(obs.shape, dtype=torch.float32, device=obs.device, memory_format=memory_format)
+        return x.copy_(obs).div_(255.0).sub_(0.5)
 
 
 class StateEncoder(nn.Module):
