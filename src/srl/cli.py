@@ -1,4 +1,4 @@
-"""The ``srl`` command: ``srl train [key=value ...]``, ``srl doctor``."""
+"""The ``srl`` command: ``srl train [key=value ...]``, ``srl doctor``, ``srl theory check``."""
 
 import argparse
 import sys
@@ -19,6 +19,13 @@ def main(argv=None):
     train.add_argument("overrides", nargs="*", help="Hydra-style key=value overrides, e.g. agent=srl seed=3")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     commands.add_parser("doctor", help="render one frame per installed suite; print GL backend and versions")
+    theory = commands.add_parser("theory", help="check the paper's theory (Lemma 4.3, Theorems 4.4/4.5) on finite MDPs")
+    theory.add_argument("action", choices=["check"])
+    theory.add_argument("--mdps", type=int, default=50, help="random MDPs per family (default 50)")
+    theory.add_argument("--states", type=int, default=6, help="states per MDP (default 6)")
+    theory.add_argument("--actions", type=int, default=3, help="actions per MDP (default 3)")
+    theory.add_argument("--gamma", type=float, default=0.9, help="discount factor (default 0.9)")
+    theory.add_argument("--seed", type=int, default=0)
     args, extra = parser.parse_known_args(argv)
     flags = [item for item in extra if item.startswith("-")]
     if flags or (extra and args.command != "train"):
@@ -30,6 +37,13 @@ def main(argv=None):
             from srl.doctor import doctor
 
             return doctor()
+        if args.command == "theory":
+            if args.mdps < 1 or args.states < 2 or args.actions < 1 or not 0 < args.gamma < 1:
+                raise UserError("srl theory check needs --mdps >= 1, --states >= 2, --actions >= 1 and 0 < --gamma < 1")
+            from srl.bisim.finite import report
+
+            return report(n_mdps=args.mdps, n_states=args.states, n_actions=args.actions, gamma=args.gamma,
+                          seed=args.seed)
     except NonFiniteLoss as error:
         print(f"srl: stopped: {error}", file=sys.stderr)
         return 1

@@ -1,0 +1,1 @@
+"""Bisimulation metrics: exact finite-MDP computations (``srl.bisim.finite``) used to check the paper's theory."""
