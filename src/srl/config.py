@@ -161,14 +161,11 @@ def _check_group_choices(overrides):
 
 
 def _explain_hydra(error, overrides):
-    text = str(error).strip().splitlines()[0]
-    if "not in struct" in str(error) or "Could not override" in str(error) or "Key '" in str(error):
-        for override in overrides:
-            key = override.partition("=")[0].lstrip("+~")
-            if key not in ("agent", "task") and OmegaConf.select(OmegaConf.structured(Config), key) is None \
-                    and not _is_config_key(key):
-                return f"unknown config key {key!r}: the keys are listed in the README under 'Config keys'"
-    return f"the configuration does not compose: {text}"
+    for override in overrides:
+        key = override.partition("=")[0].lstrip("+~")
+        if key not in ("agent", "task") and not _is_config_key(key):
+            return f"unknown config key {key!r}: the keys are listed in the README under 'Config keys'"
+    return f"the configuration does not compose: {str(error).strip().splitlines()[0]}"
 
 
 def _is_config_key(dotted):

@@ -7,6 +7,7 @@ exactly what an uninterrupted one would have done.
 """
 
 import math
+import os
 import time
 from pathlib import Path
 
@@ -285,6 +286,4 @@ class Trainer:
 
 
 def _gl_backend():
-    import os
-
     return os.environ.get("MUJOCO_GL", "unset")
