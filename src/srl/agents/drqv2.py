@@ -13,8 +13,6 @@ Objectives add their losses to L_Q before the one backward; the actor never trai
 
 import contextlib
 import copy
-import ctypes
-import sys
 
 import torch
 import torch.nn.functional as F
@@ -22,34 +20,8 @@ import torch.nn.functional as F
 from srl.data.augment import random_shift
 from srl.nets.actor_critic import Actor, Critic
 from srl.nets.encoders import make_encoder
+from srl.utils.malloc import keep_freed_memory
 from srl.utils.schedule import parse_schedule
-
-
-_M_TRIM_THRESHOLD, _M_MMAP_MAX = -1, -4
-_freed_memory_kept = False
-
-
-def keep_freed_memory():
-    """Let glibc's malloc keep freed memory for reuse instead of handing it back to the kernel.
-
-    glibc serves every block above 32 MB with a fresh ``mmap`` and unmaps it on free. On the CPU one
-    update at batch 256 allocates ~1.6 GB of such blocks (conv activations, their gradients, the float
-    batch), so each update page-faults ~400k pages the kernel must zero: a third of the update's time.
-    With mmap off and no trimming, freed blocks are recycled from the heap. Process-wide and numerically
-    irrelevant; the resident size then stays at its peak. No-op elsewhere than glibc, and done once.
-    """
-    global _freed_memory_kept
-    if _freed_memory_kept or not sys.platform.startswith("linux"):
-        return
-    _freed_memory_kept = True
-    try:
-        libc = ctypes.CDLL(None)
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):  # musl and other libcs without mallopt
-        return
-    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    mallopt(_M_MMAP_MAX, 0)
-    mallopt(_M_TRIM_THRESHOLD, 2 ** 31 - 1)
 
 
 class DrQV2Agent:

@@ -4,8 +4,8 @@ DrQ-v2 does this with ``grid_sample`` on a shifted grid; with integer shifts and
 exactly a crop of the padded frame. We crop directly, on uint8: cheaper, and bit-exact. All stacked frames
 of one sample share the shift.
 
-On the CPU we pad once (slice copies: the edge rows and columns repeated) and copy one window per sample,
-about 15x faster than one advanced-indexing gather over the batch; on other devices we gather with
+On the CPU we pad once (slice copies: the edge rows and columns repeated) and stack one window per sample,
+about 10x faster than one advanced-indexing gather over the batch; on other devices we gather with
 clamped indices (the same as replicate padding), which is one kernel. Both draw the shifts with the same
 single ``randint`` call and return the same values.
 """
@@ -42,8 +42,8 @@ def replicate_pad(images, pad):
 
 def _crop_padded(images, shift, pad):
     batch, channels, height, width = images.shape
+    if batch == 0:
+        return images.new_empty((0, channels, height, width))
     padded = replicate_pad(images, pad)
-    out = torch.empty((batch, channels, height, width), dtype=images.dtype, device=images.device)
-    for i, (dy, dx) in enumerate(zip(*shift.tolist())):
-        out[i] = padded[i, :, dy:dy + height, dx:dx + width]
-    return out
+    windows = [padded[i, :, dy:dy + height, dx:dx + width] for i, (dy, dx) in enumerate(zip(*shift.tolist()))]
+    return torch.stack(windows)

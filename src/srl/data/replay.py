@@ -164,8 +164,9 @@ class ReplayBuffer:
     def _stack(self, entries):
         """Stacked observations of entries (B,) -> (B, k*C, ...), repeating an episode's first frame."""
         back = torch.minimum(self._arange_k[None, :], self.position[entries % self.capacity][:, None].long())
-        frames = self.obs[(entries[:, None] - back) % self.capacity]  # (B, k, C, ...)
-        return frames.reshape(entries.shape[0], -1, *frames.shape[3:])
+        slots = ((entries[:, None] - back) % self.capacity).reshape(-1)  # (B*k,): row-wise copies, not a gather
+        frames = self.obs.index_select(0, slots)  # (B*k, C, ...), ~8x faster than self.obs[slots] for frames
+        return frames.reshape(entries.shape[0], -1, *frames.shape[2:])
 
     # --- checkpoints ---
     def state_dict(self):

@@ -3,15 +3,17 @@
 import torch
 import torch.nn as nn
 
+from srl.nets.fused_conv import conv_relu, probe_fused_conv
 from srl.nets.init import weight_init
 
 
 class PixelEncoder(nn.Module):
     """4 convs of 32 channels, 3x3, strides 2,1,1,1, ReLU after each: (k*3)x84x84 -> 32x35x35 = 39200.
 
-    The ReLUs work in place on the fresh conv outputs (a conv's backward needs its input, not its output),
-    and the uint8 -> float conversion writes straight into the channels-last layout: the same values as
-    ``(obs.float() / 255 - 0.5).contiguous(memory_format=channels_last)``, with two fewer copies of the batch.
+    Speed, with the same numbers: on the CPU each conv and its ReLU run as one oneDNN primitive (ReLU as a
+    post-op, see :func:`conv_relu`), elsewhere the ReLU works in place on the fresh conv output; and the
+    frames go channels-last while still uint8, then are converted and scaled in place: the same values as
+    ``(obs.float() / 255 - 0.5).contiguous(memory_format=channels_last)`` with two fewer float copies.
     """
 
     def __init__(self, obs_shape, channels_last=True):
@@ -28,9 +30,12 @@ class PixelEncoder(nn.Module):
         self.apply(weight_init)
         if channels_last:
             self.to(memory_format=torch.channels_last)
+        probe_fused_conv()  # probe now, outside any autocast or no_grad region of the caller
 
     def forward(self, obs):
-        h = self.convnet(self.normalize(obs))
+        h = self.normalize(obs)
+        for i in range(0, len(self.convnet), 2):  # (Conv2d, ReLU) pairs
+            h = conv_relu(self.convnet[i], h)
         # Flatten in (H, W, C) order whatever the memory format: free for channels-last tensors, and the
         # same function either way.
         return h.permute(0, 2, 3, 1).reshape(h.shape[0], -1)
@@ -41,8 +46,8 @@ class PixelEncoder(nn.Module):
             x = obs.float() / 255.0 - 0.5  # never write into the caller's tensor
             return x.contiguous(memory_format=torch.channels_last) if self.channels_last else x
         memory_format = torch.channels_last if self.channels_last else torch.contiguous_format
-        x = torch.empty(obs.shape, dtype=torch.float32, device=obs.device, memory_format=memory_format)
-        return x.copy_(obs).div_(255.0).sub_(0.5)
+        # Transpose as uint8 (4x fewer bytes), convert, then scale in place: a fresh tensor, never `obs`.
+        return obs.contiguous(memory_format=memory_format).float().div_(255.0).sub_(0.5)
 
 
 class StateEncoder(nn.Module):

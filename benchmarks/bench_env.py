@@ -1,0 +1,73 @@
+"""Benchmark DMC walker_walk from pixels: agent steps per second with the three rendering settings.
+
+    python benchmarks/bench_env.py [--steps 200] [--repeats 5]
+
+``srl.envs.dmc.DMCEnv("walker_walk", seed=0)`` (action repeat 2, 84x84 pixels) with default rendering,
+``fast_render=True``, and ``fast_render=True, msaa=False``, random actions. The three envs live in one
+process and run in alternation, ``--steps`` agent steps per round; the best round of each is kept, so a
+busy neighbour moves all three alike. Resets happen outside the timed rounds.
+"""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco (srl.envs.gl does the same)
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from srl.envs.dmc import DMCEnv  # noqa: E402
+
+SETTINGS = {
+    "default": {},
+    "fast_render": {"fast_render": True},
+    "fast_render, msaa=False": {"fast_render": True, "msaa": False},
+}
+
+
+def run(env, rng, steps):
+    """Time `steps` agent steps with random actions (resetting untimed whenever an episode ends)."""
+    elapsed = 0.0
+    for _ in range(steps):
+        action = rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)
+        start = time.perf_counter()
+        _, _, terminated, truncated, _ = env.step(action)
+        elapsed += time.perf_counter() - start
+        if terminated or truncated:
+            env.reset()
+    return steps / elapsed
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=200, help="agent steps per timed round")
+    parser.add_argument("--repeats", type=int, default=5, help="timed rounds per setting; the best is kept")
+    parser.add_argument("--task", default="walker_walk")
+    args = parser.parse_args()
+
+    envs = {name: DMCEnv(args.task, seed=0, action_repeat=2, image_size=84, **kwargs)
+            for name, kwargs in SETTINGS.items()}
+    rngs = {name: np.random.default_rng(0) for name in envs}
+    for name, env in envs.items():
+        obs, _ = env.reset()
+        assert obs.shape == (3, 84, 84) and obs.dtype == np.uint8, obs.shape
+        run(env, rngs[name], 10)  # warm-up: GL context, shaders, first renders
+    best = dict.fromkeys(envs, 0.0)
+    for _ in range(args.repeats):
+        for name, env in envs.items():
+            best[name] = max(best[name], run(env, rngs[name], args.steps))
+    for env in envs.values():
+        env.close()
+
+    import mujoco
+
+    print(f"{args.task}, action repeat 2, 84x84, MUJOCO_GL={os.environ.get('MUJOCO_GL')}, mujoco "
+          f"{mujoco.__version__}, best of {args.repeats} rounds of {args.steps} steps")
+    print(f"{'rendering':<28}{'steps/s':>10}{'frames/s':>10}{'/ default':>11}")
+    for name in envs:
+        print(f"{name:<28}{best[name]:>10.1f}{2 * best[name]:>10.1f}{best[name] / best['default']:>11.2f}")
+
+
+if __name__ == "__main__":
+    main()
