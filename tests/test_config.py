@@ -73,3 +73,11 @@ def test_cli_prints_one_sentence_and_creates_nothing(tmp_path):
     assert len(result.stderr.strip().splitlines()) == 1
     assert "Traceback" not in result.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_the_quickstart_composes():
+    from srl.cli import QUICKSTART
+
+    cfg = load_config(QUICKSTART)
+    assert (cfg.task_name, cfg.obs, cfg.hidden_dim, cfg.experiment) == ("dmc/cartpole_swingup", "states", 256,
+                                                                      "quickstart")

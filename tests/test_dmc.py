@@ -78,3 +78,14 @@ def test_fast_render_is_nearly_the_default_picture():
     assert np.abs(frames[0] - frames[1]).mean() < 1.0
     assert np.abs(frames[0] - frames[2]).mean() < 3.0
     assert not np.array_equal(frames[0], frames[2])
+
+
+def test_reach_duplo_comes_from_the_manipulation_suite():
+    env = DMCEnv("reach_duplo", seed=1)
+    env.reset()
+    state = env.get_rng_state()
+    first, _ = env.reset()
+    env.set_rng_state(state)
+    again, _ = env.reset()
+    assert first.shape == (3, 84, 84) and first.dtype == np.uint8 and env.action_space.shape == (9,)
+    assert np.array_equal(first, again)

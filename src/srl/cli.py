@@ -5,11 +5,11 @@ import sys
 
 from srl.errors import NonFiniteLoss, UserError
 
-# `srl train` with no arguments: DrQ-v2 from states on cartpole balance, small enough to watch learn on a
-# laptop CPU in a few minutes. Any argument switches back to the paper's defaults (pixels, Table 3).
-QUICKSTART = ["experiment=quickstart", "task=dmc/cartpole_balance", "obs=states", "frame_stack=1",
-              "hidden_dim=256", "num_train_frames=40000", "eval_every_frames=10000", "num_eval_episodes=5",
-              "stddev_schedule=linear(1.0,0.1,10000)"]
+# `srl train` with no arguments: DrQ-v2 from states on cartpole swing-up, small enough to watch learn on a
+# laptop CPU (about 6 minutes on 2 cores, eval return ~850). Any argument brings back the paper's defaults.
+QUICKSTART = ["experiment=quickstart", "task=dmc/cartpole_swingup", "obs=states", "frame_stack=1",
+              "hidden_dim=256", "num_train_frames=100000", "eval_every_frames=10000", "num_eval_episodes=5",
+              "stddev_schedule=linear(1.0,0.1,25000)"]
 
 
 def main(argv=None):
