@@ -144,6 +144,12 @@ def test_relaunching_with_other_settings_is_refused(tiny):
     assert result.returncode == 2 and "batch_size: 8 -> 16" in result.stderr
     extended = srl(tiny + ["num_train_frames=400"])  # a longer budget is the same run, resumed
     assert extended.returncode == 0, extended.stderr
+    run_dir = load_config(tiny)
+    path = os.path.join(run_dir.runs_dir, "default/dmc/cartpole_balance/drqv2/seed1/checkpoint.pt")
+    assert checkpoint.load(path)["counters"]["step"] == 200
+    written = os.stat(path).st_mtime_ns
+    again = srl(tiny + ["num_train_frames=400"])  # complete: nothing to do, nothing rewritten
+    assert again.returncode == 0 and os.stat(path).st_mtime_ns == written
 
 
 @pytest.mark.parametrize("obs", ["pixels", "states"])

@@ -120,7 +120,11 @@ class Trainer:
         self._start = time.perf_counter()
         self._bar = tqdm(total=cfg.num_train_frames, initial=self.frame, unit="frame", dynamic_ncols=True,
                          disable=self.quiet, mininterval=1.0)
+        finished_before = state is not None and self.step >= train_steps and self.last_eval_frame == self.frame
         try:
+            if finished_before:
+                self._say(f"the run is already complete at frame {self.frame}: raise num_train_frames to extend it")
+                return self.run_dir
             if self.frame >= self.next_eval_frame:
                 self._evaluate()
             while self.step < train_steps:
