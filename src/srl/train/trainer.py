@@ -200,6 +200,7 @@ class Trainer:
     def _evaluate(self):
         cfg, env = self.cfg, self.eval_env
         rewards, lengths, frames = [], [], []
+        started = time.perf_counter()
         for index in range(cfg.num_eval_episodes):
             obs, _ = env.reset()
             stack = FrameStack(cfg.frame_stack)
@@ -222,7 +223,8 @@ class Trainer:
         if cfg.num_eval_episodes:
             row = {"frame": self.frame, "step": self.step, "update": self.agent.num_updates,
                    "episode": self.episode, "episode_reward": float(np.mean(rewards)),
-                   "episode_length": float(np.mean(lengths)), "total_time": self._total_time()}
+                   "episode_length": float(np.mean(lengths)),
+                   "fps": sum(lengths) / max(time.perf_counter() - started, 1e-9), "total_time": self._total_time()}
             self.logger.log("eval", row)
             self._bar.set_postfix(eval_R=f"{row['episode_reward']:.1f}", refresh=False)
         if frames:
