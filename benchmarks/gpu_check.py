@@ -1,0 +1,89 @@
+"""A short check for a machine with a CUDA GPU (run it there; it refuses without one).
+
+    python benchmarks/gpu_check.py
+
+1. The replay buffer on the GPU returns the same kind of batches as on the CPU: it samples on the device and
+   every sample is checked against the episodes it came from (frame stack, n-step return, discount).
+2. The DrQ-v2 update at batch 256 on 9x84x84, fp32 and bf16, on the GPU: ms per update, and the ratio to
+   the same update on this machine's CPU measured in the same run.
+3. A 4000-frame training run on dmc/cartpole_balance pixels with device=cuda replay_device=same.
+"""
+
+import os
+import sys
+import tempfile
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import torch  # noqa: E402
+
+from srl.agents import make_agent  # noqa: E402
+from srl.config import load_config  # noqa: E402
+from srl.data.replay import Batch, ReplayBuffer  # noqa: E402
+from srl.train.trainer import Trainer  # noqa: E402
+
+
+def check_replay(device):
+    buffer = ReplayBuffer(5000, (2,), torch.float32, 1, frame_stack=3, nstep=3, discount=0.9, device=device)
+    rewards = {}
+    for episode in range(40):
+        buffer.add_first([episode, 0])
+        for t in range(1, 30):
+            rewards[episode, t] = float(torch.rand(()))
+            buffer.add([0.0], rewards[episode, t], [episode, t], terminated=False, truncated=t == 29)
+    batch = buffer.sample(256, window=2)
+    assert batch.obs.device.type == torch.device(device).type
+    for obs, ret, discount in zip(batch.obs.cpu(), batch.reward.cpu(), batch.discount.cpu()):
+        episode, t = int(obs[-2]), int(obs[-1])
+        steps = min(3, 29 - t)
+        expected = sum(0.9**i * rewards[episode, t + 1 + i] for i in range(steps))
+        assert abs(ret.item() - expected) < 1e-5 and abs(discount.item() - 0.9**steps) < 1e-6
+        assert [int(v) for v in obs[1::2]] == [max(t - 2, 0), max(t - 1, 0), t]
+    print(f"replay on {device}: 256 samples match their episodes")
+
+
+def time_update(device, precision, repeats=10):
+    torch.manual_seed(0)
+    cfg = load_config([f"precision={precision}"])
+    agent = make_agent(cfg, (9, 84, 84), torch.uint8, 6, device)
+    batch = Batch(obs=torch.randint(0, 256, (256, 9, 84, 84), dtype=torch.uint8, device=device),
+                  action=torch.rand(256, 6, device=device) * 2 - 1, reward=torch.rand(256, 1, device=device),
+                  discount=torch.full((256, 1), 0.97, device=device),
+                  next_obs=torch.randint(0, 256, (256, 9, 84, 84), dtype=torch.uint8, device=device))
+    agent.update(batch, 10**6)
+    best = float("inf")
+    for _ in range(repeats):
+        if device.type == "cuda":
+            torch.cuda.synchronize()
+        started = time.perf_counter()
+        agent.update(batch, 10**6)
+        if device.type == "cuda":
+            torch.cuda.synchronize()
+        best = min(best, time.perf_counter() - started)
+    return best * 1e3
+
+
+def main():
+    if not torch.cuda.is_available():
+        print("gpu_check: torch sees no CUDA device; run this on a machine with a GPU")
+        return 2
+    gpu = torch.device("cuda")
+    print(torch.cuda.get_device_name(0), torch.__version__)
+    check_replay(gpu)
+    for precision in ("fp32", "bf16"):
+        on_gpu, on_cpu = time_update(gpu, precision), time_update(torch.device("cpu"), precision, repeats=2)
+        print(f"update {precision}: {on_gpu:.1f} ms on cuda, {on_cpu:.0f} ms on cpu, cpu/gpu = {on_cpu / on_gpu:.1f}")
+    with tempfile.TemporaryDirectory() as runs_dir:
+        cfg = load_config(["task=dmc/cartpole_balance", "device=cuda", "replay_device=same", "num_train_frames=4000",
+                           "num_seed_frames=1000", "eval_every_frames=2000", "num_eval_episodes=1",
+                           f"runs_dir={runs_dir}", "fast_render=true"])
+        started = time.perf_counter()
+        run_dir = Trainer(cfg, quiet=True).run()
+        print(f"training run on cuda: {time.perf_counter() - started:.0f} s, "
+              f"{(run_dir / 'eval.csv').read_text().splitlines()[-1]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
