@@ -1,1 +1,2 @@
-"""Bisimulation metrics: exact finite-MDP computations (``srl.bisim.finite``) used to check the paper's theory."""
+"""Bisimulation metrics: batch math for the objectives (``srl.bisim.metric``) and exact finite-MDP
+computations used to check the paper's theory (``srl.bisim.finite``)."""

@@ -1,0 +1,88 @@
+"""Bisimulation math on batches of latents, with no agent code: pairs, distances, W2, the weak target.
+
+Symbols follow the SRL appendix and ``spec/algorithms.md`` section 8: ``z`` latent states, ``P_psi`` the
+latent model, ``f_theta`` the noise network, ``mu_c`` the margin's mean, ``gamma`` the discount, ``T`` the
+number of unrolled steps of the weak operator.
+"""
+
+import torch
+import torch.nn.functional as F
+
+DISTANCES = ("l2", "l1", "huber_elementwise")
+TARGET_MODES = ("unrolled", "consecutive", "mean_margin")
+
+
+def pair_permutation(batch_size, device=None, generator=None):
+    """Pairs (i, perm[i]) from one uniformly random permutation of the batch (DBC, KEM, SRL's Rearrange)."""
+    return torch.randperm(batch_size, device=device, generator=generator)
+
+
+def latent_distance(z_i, z_j, kind="l2", eps=1e-12):
+    """The encoder side of the loss.
+
+    ``l2``: ||z_i - z_j||_2 (appendix D.1), as sqrt(sum (z_i - z_j)^2 + eps) so the gradient is finite at 0;
+    ``l1``: ||z_i - z_j||_1; ``huber_elementwise``: DBC's smooth-L1 per dimension, shape (B, D), unreduced.
+    """
+    if kind == "l2":
+        return ((z_i - z_j).pow(2).sum(-1) + eps).sqrt()
+    if kind == "l1":
+        return (z_i - z_j).abs().sum(-1)
+    if kind == "huber_elementwise":
+        return F.smooth_l1_loss(z_i, z_j, reduction="none")
+    raise ValueError(f"distance {kind!r} is not one of {', '.join(DISTANCES)}")
+
+
+def w2_diagonal_gaussian(mu_i, sigma_i, mu_j, sigma_j):
+    """W2(N(mu_i, diag sigma_i^2), N(mu_j, diag sigma_j^2)) = sqrt(||mu_i - mu_j||^2 + ||sigma_i - sigma_j||^2).
+
+    Closed form for Gaussians whose covariances commute (Givens & Shortt 1984); a deterministic model has
+    sigma = 0 and this is ||mu_i - mu_j||_2.
+    """
+    return ((mu_i - mu_j).pow(2).sum(-1) + (sigma_i - sigma_j).pow(2).sum(-1)).sqrt()
+
+
+def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=None, mode="unrolled",
+                      generator=None):
+    """The T-step weak-bisimulation target T^(T)(s_i, s_j), for pairs (i, perm[i]), with no gradient to z.
+
+    ``z``: (B, D) frozen latents; ``actions``: (B, T, A) replay actions a_t .. a_{t+T-1}; ``latent_model(z, a)``
+    returns the predicted next latent (its mean); ``noise(z_i, z_j)`` returns f_theta >= 0 of shape (B,).
+    With z^0 = z and z^{k+1} = P_psi(z^k, a_{t+k}), and a fresh xi_k ~ N(0, 1) for every step:
+
+    * ``unrolled`` (default, spec 8.2): sum_{k<T} gamma^k eps_k + gamma^T ||z_i^T - z_j^T||_2,
+      eps_k = mu_c + xi_k f_theta(z_i^k, z_j^k): the weak operator F_W applied T times;
+    * ``consecutive`` (alternative B): eps_0 + sum_{k=1}^{T} gamma^k ||z_i^k - z_j^k||_2;
+    * ``mean_margin`` (alternative C): as ``unrolled`` with eps_k = mu_c for k >= 1.
+
+    The margin's noise term stays differentiable in theta (reparameterisation); the latents and the model
+    are frozen. Returns (target (B,), mean f_theta over the steps (B,)).
+    """
+    if mode not in TARGET_MODES:
+        raise ValueError(f"target mode {mode!r} is not one of {', '.join(TARGET_MODES)}")
+    steps = actions.shape[1] if steps is None else steps
+    if steps < 1 or steps > actions.shape[1]:
+        raise ValueError(f"steps={steps} needs 1 <= steps <= {actions.shape[1]} actions")
+
+    def margin(z_i, z_j):
+        f = noise(z_i, z_j)
+        xi = torch.randn(f.shape, device=f.device, dtype=f.dtype, generator=generator)
+        return mu_c + xi * f, f
+
+    latent = z.detach()
+    target = torch.zeros(z.shape[0], device=z.device, dtype=z.dtype)
+    noise_levels = []
+    for k in range(steps):
+        if k == 0 or mode == "unrolled":
+            eps_k, f = margin(latent, latent[perm])
+            noise_levels.append(f)
+        else:
+            eps_k = torch.full_like(target, mu_c)
+        if k == 0 or mode != "consecutive":
+            target = target + gamma**k * eps_k
+        with torch.no_grad():
+            latent = latent_model(latent, actions[:, k]).detach()
+        if mode == "consecutive":
+            target = target + gamma ** (k + 1) * torch.linalg.vector_norm(latent - latent[perm], dim=-1)
+    if mode != "consecutive":
+        target = target + gamma**steps * torch.linalg.vector_norm(latent - latent[perm], dim=-1)
+    return target, torch.stack(noise_levels).mean(0)

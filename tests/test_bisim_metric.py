@@ -1,0 +1,98 @@
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from srl.bisim.metric import latent_distance, pair_permutation, w2_diagonal_gaussian, weak_bisim_target
+
+GAMMA, MU_C = 0.99, 0.5
+
+
+def shift_model(z, a):
+    """A latent model one can follow by hand: z' = z + a."""
+    return z + a
+
+
+def test_w2_closed_form_against_monte_carlo():
+    rng = np.random.default_rng(0)
+    mu_i, mu_j = rng.normal(size=3), rng.normal(size=3)
+    sigma_i, sigma_j = rng.uniform(0.2, 2.0, 3), rng.uniform(0.2, 2.0, 3)
+    n = 200_000
+    # Independent coordinates: the optimal coupling is the quantile coupling in each coordinate.
+    x = np.sort(mu_i + sigma_i * rng.normal(size=(n, 3)), axis=0)
+    y = np.sort(mu_j + sigma_j * rng.normal(size=(n, 3)), axis=0)
+    monte_carlo = math.sqrt(((x - y) ** 2).sum(1).mean())
+    closed = w2_diagonal_gaussian(*(torch.tensor(v) for v in (mu_i, sigma_i, mu_j, sigma_j))).item()
+    assert closed == pytest.approx(monte_carlo, rel=0.01)
+    assert w2_diagonal_gaussian(torch.ones(3), torch.zeros(3), torch.zeros(3), torch.zeros(3)).item() == \
+        pytest.approx(math.sqrt(3))
+
+
+def test_distances():
+    a, b = torch.tensor([[0.0, 3.0]]), torch.tensor([[4.0, 0.0]])
+    assert latent_distance(a, b, "l2").item() == pytest.approx(5.0)
+    assert latent_distance(a, b, "l1").item() == pytest.approx(7.0)
+    assert latent_distance(a, b, "huber_elementwise").tolist() == [[3.5, 2.5]]
+    z = torch.zeros(1, 2, requires_grad=True)
+    latent_distance(z, z.detach(), "l2").sum().backward()
+    assert torch.isfinite(z.grad).all()
+
+
+def test_permutation_pairs_every_sample_once():
+    perm = pair_permutation(64, generator=torch.Generator().manual_seed(0))
+    assert sorted(perm.tolist()) == list(range(64))
+
+
+def test_one_step_target_is_dbc_with_the_margin_for_the_reward_difference():
+    g = torch.Generator().manual_seed(1)
+    z, actions = torch.randn(16, 4, generator=g), torch.randn(16, 1, 4, generator=g)
+    perm = pair_permutation(16, generator=g)
+    weights = torch.nn.Linear(8, 4)
+    model = lambda z, a: weights(torch.cat([z, a], -1))  # noqa: E731
+    noise = lambda z_i, z_j: (z_i - z_j).abs().sum(-1) * 0.1  # noqa: E731
+    target, _ = weak_bisim_target(z, actions, perm, model, noise, GAMMA, MU_C, generator=torch.Generator().manual_seed(7))
+    xi = torch.randn(16, generator=torch.Generator().manual_seed(7))
+    eps = MU_C + xi * noise(z, z[perm])
+    mu = model(z, actions[:, 0]).detach()
+    dbc = eps + GAMMA * w2_diagonal_gaussian(mu, torch.zeros_like(mu), mu[perm], torch.zeros_like(mu))
+    assert torch.allclose(target, dbc, atol=1e-5)
+
+
+def test_two_step_target_by_hand_for_three_pairs():
+    z = torch.tensor([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])
+    actions = torch.tensor([[[1.0, 0.0], [0.0, 1.0]], [[0.0, 0.0], [0.0, 0.0]], [[0.0, -1.0], [1.0, 1.0]]])
+    perm = torch.tensor([1, 2, 0])
+    noise = lambda z_i, z_j: torch.full((z_i.shape[0],), 0.2)  # noqa: E731
+    target, level = weak_bisim_target(z, actions, perm, shift_model, noise, 0.9, 0.5,
+                                      generator=torch.Generator().manual_seed(3))
+    g = torch.Generator().manual_seed(3)
+    xi0, xi1 = torch.randn(3, generator=g), torch.randn(3, generator=g)
+    # z^2 = z + a_0 + a_1: [1,1], [1,0], [1,2]; pairs (0,1), (1,2), (2,0).
+    z2 = np.array([[1.0, 1.0], [1.0, 0.0], [1.0, 2.0]])
+    end = [np.linalg.norm(z2[i] - z2[j]) for i, j in ((0, 1), (1, 2), (2, 0))]  # 1, 2, 1
+    expected = [(0.5 + 0.2 * xi0[i].item()) + 0.9 * (0.5 + 0.2 * xi1[i].item()) + 0.81 * end[i] for i in range(3)]
+    assert target.tolist() == pytest.approx(expected, abs=1e-5)
+    assert level.tolist() == pytest.approx([0.2] * 3)
+
+
+@pytest.mark.parametrize("mode", ["consecutive", "mean_margin"])
+def test_alternative_targets_by_hand(mode):
+    z = torch.tensor([[0.0, 0.0], [3.0, 4.0]])
+    actions = torch.tensor([[[1.0, 0.0], [1.0, 0.0]], [[0.0, 0.0], [0.0, 0.0]]])
+    perm = torch.tensor([1, 0])
+    noise = lambda z_i, z_j: torch.zeros(z_i.shape[0])  # noqa: E731
+    target, _ = weak_bisim_target(z, actions, perm, shift_model, noise, 0.9, 0.5, mode=mode)
+    d1, d2 = math.hypot(2.0, 4.0), math.hypot(1.0, 4.0)  # pair distances after one and two steps
+    expected = 0.5 + 0.9 * d1 + 0.81 * d2 if mode == "consecutive" else 0.5 + 0.9 * 0.5 + 0.81 * d2
+    assert target.tolist() == pytest.approx([expected, expected], abs=1e-5)
+
+
+def test_the_margin_noise_trains_theta_and_nothing_flows_to_the_latents():
+    z = torch.randn(8, 4, requires_grad=True)
+    scale = torch.nn.Parameter(torch.tensor(0.3))
+    noise = lambda z_i, z_j: scale * torch.ones(z_i.shape[0])  # noqa: E731
+    target, _ = weak_bisim_target(z, torch.randn(8, 2, 4), pair_permutation(8), shift_model, noise, GAMMA, MU_C)
+    target.sum().backward()
+    assert scale.grad is not None and scale.grad.abs() > 0
+    assert z.grad is None
