@@ -134,6 +134,9 @@ def validate(cfg):
         raise UserError(f"replay_device={cfg.replay_device} must be cpu or same")
     if cfg.device != "auto" and not (cfg.device == "cpu" or cfg.device.startswith("cuda")):
         raise UserError(f"device={cfg.device} must be auto, cpu, cuda or cuda:<index>")
+    if cfg.replay_buffer_size <= cfg.nstep + cfg.frame_stack:
+        raise UserError(f"replay_buffer_size={cfg.replay_buffer_size} cannot hold one n-step sample: make it "
+                        f"larger than nstep + frame_stack ({cfg.nstep + cfg.frame_stack})")
     if cfg.batch_size > cfg.replay_buffer_size:
         raise UserError(f"batch_size={cfg.batch_size} exceeds replay_buffer_size={cfg.replay_buffer_size}")
     if "/" in cfg.experiment or cfg.experiment in ("", ".", ".."):

@@ -17,6 +17,7 @@ from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from srl.agents import make_agent
+from srl.data.replay import ReplayBuffer
 from srl.envs import FrameStack, make_env
 from srl.errors import NonFiniteLoss, UserError
 from srl.train import checkpoint, seeding
@@ -76,8 +77,6 @@ class Trainer:
         self.action_dim = self.train_env.action_space.shape[0]
         self.agent = make_agent(cfg, obs_shape, obs_dtype, self.action_dim, self.device)
         buffer_device = self.device if cfg.replay_device == "same" else torch.device("cpu")
-        from srl.data.replay import ReplayBuffer
-
         self.buffer = ReplayBuffer(cfg.replay_buffer_size, space.shape, obs_dtype, self.action_dim,
                                    frame_stack=cfg.frame_stack, nstep=cfg.nstep, discount=cfg.discount,
                                    device=buffer_device, seed=cfg.seed)
