@@ -1,7 +1,7 @@
 import torch
 import torch.nn.functional as F
 
-from srl.data.augment import random_shift
+from srl.data.augment import _crop_clamped, _crop_padded, random_shift
 
 
 def drqv2_random_shift(x, shifts, pad=4):
@@ -43,3 +43,9 @@ def test_all_stacked_frames_share_the_shift_and_samples_differ():
     out = random_shift(images, generator=torch.Generator().manual_seed(2))
     assert torch.equal(out[:, :3], out[:, 3:6]) and torch.equal(out[:, 3:6], out[:, 6:])
     assert len({bytes(o.numpy()) for o in out}) > 10
+
+
+def test_the_gpu_gather_and_the_cpu_slices_give_the_same_crops():
+    images = torch.randint(0, 256, (32, 9, 84, 84), dtype=torch.uint8)
+    shift = torch.randint(0, 9, (2, 32), generator=torch.Generator().manual_seed(4))
+    assert torch.equal(_crop_clamped(images, shift, 4), _crop_padded(images, shift, 4))

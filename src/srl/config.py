@@ -154,13 +154,13 @@ def _quote_call(override):
 
 def _check_group_choices(overrides):
     for override in overrides:
+        if "=" not in override:
+            raise UserError(f"override {override!r} is not key=value (for example seed=3)")
         key, _, value = override.partition("=")
         key = key.lstrip("+~")
         if key in ("agent", "task") and value not in available(key):
             hint = "" if key == "agent" else f" (suites: {', '.join(sorted({t.split('/')[0] for t in available('task')}))})"
             raise UserError(f"unknown {key} {value!r}: choose one of {', '.join(available(key))}{hint}")
-        if "=" not in override:
-            raise UserError(f"override {override!r} is not key=value (for example seed=3)")
 
 
 def _explain_hydra(error, overrides):

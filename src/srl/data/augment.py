@@ -14,11 +14,16 @@ import torch
 
 
 def random_shift(images, pad=4, generator=None):
+    batch = images.shape[0]
+    shift = torch.randint(0, 2 * pad + 1, (2, batch), device=images.device, generator=generator)
+    crop = _crop_padded if images.device.type == "cpu" else _crop_clamped
+    return crop(images, shift, pad)
+
+
+def _crop_clamped(images, shift, pad):
+    """One gather with indices clamped to the frame: the same as cropping the replicate-padded frame."""
     batch, channels, height, width = images.shape
     device = images.device
-    shift = torch.randint(0, 2 * pad + 1, (2, batch), device=device, generator=generator)
-    if device.type == "cpu":
-        return _crop_padded(images, shift, pad)
     shift = shift - pad
     rows = (shift[0][:, None] + torch.arange(height, device=device)).clamp_(0, height - 1)
     cols = (shift[1][:, None] + torch.arange(width, device=device)).clamp_(0, width - 1)
