@@ -57,7 +57,7 @@ def test_the_encoder_is_trained_by_the_critic_loss_alone():
     h = twin.encoder(obs)
     with torch.no_grad():
         next_h = twin.encoder(next_obs)
-    loss, _ = twin.critic_loss(h, batch.action, batch.reward, batch.discount, next_h, 10_000)
+    loss, _ = twin.critic_loss(twin.critic.trunk(h), batch.action, batch.reward, batch.discount, next_h, 10_000)
     loss.backward()
     for (name, p), q in zip(agent.encoder.named_parameters(), twin.encoder.parameters()):
         assert torch.allclose(p.grad, q.grad, atol=1e-6), f"{name}: the encoder saw a gradient besides the critic's"
@@ -82,8 +82,8 @@ class LatentNorm(Objective):
         super().__init__()
         self.scale = torch.nn.Parameter(torch.tensor(1.0))
 
-    def loss(self, agent, h, batch, step):
-        z = agent.critic.trunk(h)
+    def loss(self, agent, encoded, batch, step):
+        z = encoded.trunk
         loss = (z.norm(dim=-1) - self.scale).pow(2).mean()
         return loss, {"latent_norm_loss": loss.detach()}
 

@@ -10,8 +10,8 @@ GAMMA, MU_C = 0.99, 0.5
 
 
 def shift_model(z, a):
-    """A latent model one can follow by hand: z' = z + a."""
-    return z + a
+    """A deterministic latent model one can follow by hand: z' = z + a."""
+    return z + a, torch.zeros_like(z)
 
 
 def test_w2_closed_form_against_monte_carlo():
@@ -49,12 +49,13 @@ def test_one_step_target_is_dbc_with_the_margin_for_the_reward_difference():
     z, actions = torch.randn(16, 4, generator=g), torch.randn(16, 1, 4, generator=g)
     perm = pair_permutation(16, generator=g)
     weights = torch.nn.Linear(8, 4)
-    model = lambda z, a: weights(torch.cat([z, a], -1))  # noqa: E731
+    model = lambda z, a: (weights(torch.cat([z, a], -1)), torch.zeros_like(z))  # noqa: E731
     noise = lambda z_i, z_j: (z_i - z_j).abs().sum(-1) * 0.1  # noqa: E731
-    target, _ = weak_bisim_target(z, actions, perm, model, noise, GAMMA, MU_C, generator=torch.Generator().manual_seed(7))
+    target = weak_bisim_target(z, actions, perm, model, noise, GAMMA, MU_C,
+                               generator=torch.Generator().manual_seed(7)).value
     xi = torch.randn(16, generator=torch.Generator().manual_seed(7))
     eps = MU_C + xi * noise(z, z[perm])
-    mu = model(z, actions[:, 0]).detach()
+    mu = model(z, actions[:, 0])[0].detach()
     dbc = eps + GAMMA * w2_diagonal_gaussian(mu, torch.zeros_like(mu), mu[perm], torch.zeros_like(mu))
     assert torch.allclose(target, dbc, atol=1e-5)
 
@@ -64,8 +65,8 @@ def test_two_step_target_by_hand_for_three_pairs():
     actions = torch.tensor([[[1.0, 0.0], [0.0, 1.0]], [[0.0, 0.0], [0.0, 0.0]], [[0.0, -1.0], [1.0, 1.0]]])
     perm = torch.tensor([1, 2, 0])
     noise = lambda z_i, z_j: torch.full((z_i.shape[0],), 0.2)  # noqa: E731
-    target, level = weak_bisim_target(z, actions, perm, shift_model, noise, 0.9, 0.5,
-                                      generator=torch.Generator().manual_seed(3))
+    target, margin, level = weak_bisim_target(z, actions, perm, shift_model, noise, 0.9, 0.5,
+                                              generator=torch.Generator().manual_seed(3))
     g = torch.Generator().manual_seed(3)
     xi0, xi1 = torch.randn(3, generator=g), torch.randn(3, generator=g)
     # z^2 = z + a_0 + a_1: [1,1], [1,0], [1,2]; pairs (0,1), (1,2), (2,0).
@@ -74,6 +75,7 @@ def test_two_step_target_by_hand_for_three_pairs():
     expected = [(0.5 + 0.2 * xi0[i].item()) + 0.9 * (0.5 + 0.2 * xi1[i].item()) + 0.81 * end[i] for i in range(3)]
     assert target.tolist() == pytest.approx(expected, abs=1e-5)
     assert level.tolist() == pytest.approx([0.2] * 3)
+    assert margin.tolist() == pytest.approx((0.5 + 0.2 * xi0).tolist())
 
 
 @pytest.mark.parametrize("mode", ["consecutive", "mean_margin"])
@@ -82,7 +84,7 @@ def test_alternative_targets_by_hand(mode):
     actions = torch.tensor([[[1.0, 0.0], [1.0, 0.0]], [[0.0, 0.0], [0.0, 0.0]]])
     perm = torch.tensor([1, 0])
     noise = lambda z_i, z_j: torch.zeros(z_i.shape[0])  # noqa: E731
-    target, _ = weak_bisim_target(z, actions, perm, shift_model, noise, 0.9, 0.5, mode=mode)
+    target = weak_bisim_target(z, actions, perm, shift_model, noise, 0.9, 0.5, mode=mode).value
     d1, d2 = math.hypot(2.0, 4.0), math.hypot(1.0, 4.0)  # pair distances after one and two steps
     expected = 0.5 + 0.9 * d1 + 0.81 * d2 if mode == "consecutive" else 0.5 + 0.9 * 0.5 + 0.81 * d2
     assert target.tolist() == pytest.approx([expected, expected], abs=1e-5)
@@ -92,7 +94,27 @@ def test_the_margin_noise_trains_theta_and_nothing_flows_to_the_latents():
     z = torch.randn(8, 4, requires_grad=True)
     scale = torch.nn.Parameter(torch.tensor(0.3))
     noise = lambda z_i, z_j: scale * torch.ones(z_i.shape[0])  # noqa: E731
-    target, _ = weak_bisim_target(z, torch.randn(8, 2, 4), pair_permutation(8), shift_model, noise, GAMMA, MU_C)
+    target = weak_bisim_target(z, torch.randn(8, 2, 4), pair_permutation(8), shift_model, noise, GAMMA, MU_C).value
     target.sum().backward()
     assert scale.grad is not None and scale.grad.abs() > 0
     assert z.grad is None
+
+
+def test_pairs_stop_unrolling_where_either_episode_ends():
+    z = torch.tensor([[0.0, 0.0], [3.0, 4.0], [0.0, 1.0]])
+    actions = torch.tensor([[[1.0, 0.0], [1.0, 0.0]], [[0.0, 0.0], [0.0, 0.0]], [[0.0, 0.0], [0.0, 5.0]]])
+    perm = torch.tensor([1, 0, 2])  # pairs (0, 1), (1, 0) and the fixed point (2, 2)
+    noise = lambda z_i, z_j: torch.zeros(z_i.shape[0])  # noqa: E731
+    valid = torch.tensor([2, 1, 2])  # sample 1's episode ends after one step
+    target = weak_bisim_target(z, actions, perm, shift_model, noise, 0.9, 0.5, valid_steps=valid).value
+    one_step = 0.5 + 0.9 * math.hypot(2.0, 4.0)  # T^(1) for the pair that touches sample 1
+    assert target.tolist() == pytest.approx([one_step, one_step, 0.5 + 0.9 * 0.5], abs=1e-5)
+
+
+def test_a_probabilistic_model_enters_through_the_closed_form_w2():
+    z = torch.tensor([[0.0, 0.0], [1.0, 0.0]])
+    sigmas = torch.tensor([[0.5, 0.5], [2.0, 0.5]])
+    model = lambda z, a: (z + a, sigmas)  # noqa: E731
+    noise = lambda z_i, z_j: torch.zeros(z_i.shape[0])  # noqa: E731
+    target = weak_bisim_target(z, torch.zeros(2, 1, 2), torch.tensor([1, 0]), model, noise, 0.9, 0.5).value
+    assert target.tolist() == pytest.approx([0.5 + 0.9 * math.sqrt(1.0 + 1.5**2)] * 2, abs=1e-6)

@@ -85,6 +85,20 @@ def test_samples_match_brute_force_and_cover_every_valid_start(k, n, window):
     assert seen == valid_starts(episodes, n, max(n, window))
 
 
+def test_window_obs_stacks_only_the_steps_asked_for():
+    rng = np.random.default_rng(5)
+    episodes = make_episodes(rng, 10)
+    make = lambda: ReplayBuffer(10_000, (2,), torch.float32, 2, frame_stack=2, nstep=3, discount=GAMMA,  # noqa: E731
+                                seed=0)
+    full, partial = make(), make()
+    fill(full, episodes)
+    fill(partial, episodes)
+    every, first = full.sample(32, window=3), partial.sample(32, window=3, window_obs=1)
+    assert first.window_obs.shape == (32, 1, 4)
+    assert torch.equal(first.window_obs[:, 0], every.window_obs[:, 0])
+    assert torch.equal(first.window_action, every.window_action)
+
+
 def test_short_return_at_episode_end_and_termination():
     buffer = ReplayBuffer(100, (2,), torch.float32, 2, frame_stack=1, nstep=3, discount=GAMMA, seed=0)
     episode = {"id": 0, "length": 2, "ending": "terminated", "obs": [np.array([0, t], np.float32) for t in range(3)],

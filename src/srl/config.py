@@ -25,6 +25,41 @@ class AgentConfig:
 
 
 @dataclass
+class SRLConfig:
+    """SRL's weak-bisimulation objective (spec/algorithms.md 8.2; the ambiguity each switch resolves in 8.3)."""
+
+    coef: float = 1.0  # weight of the encoder loss; Algorithm 1 has none, DBC/KEM use 0.5 (ambiguity 14)
+    T: int = 2  # unrolled steps of the weak operator in the target (Table 3)
+    mu_c: float = 0.5  # the margin's fixed mean (Table 3)
+    # C_1 enters no loss: Assumption A.1 (E r <= C_1 before success) is what makes mu_c >= 2 C_1 >= |E r_i - E r_j|,
+    # the condition of Theorems 4.4 and 4.5. Kept so a run records the assumption it was configured under.
+    c1: float = 0.1
+    latent: str = "trunk"  # trunk (critic's Linear-LN-tanh), head (own projection on the encoder), encoder (raw h)
+    distance: str = "l2"  # l2 (appendix D.1), l1, huber_elementwise (DBC parity)
+    target: str = "unrolled"  # unrolled (8.2), consecutive (alternative B), mean_margin (alternative C)
+    eps_mode: str = "joint"  # joint (theta by the encoder loss), fixed (f = fixed_sigma), nll (f fit by Gaussian NLL)
+    fixed_sigma: float = 0.1  # the margin's std when eps_mode=fixed
+    model: str = "deterministic"  # deterministic (MSE, line 15) or probabilistic (Gaussian NLL; W2 in the target)
+    model_hidden_dim: int = 512
+    noise_hidden_dim: int = 256
+    # At most this many rows of the batch have their next observation encoded to train the latent model: an
+    # extra no-grad encoder pass on these rows only (0 = the whole batch: about +21% update time on pixels).
+    model_batch_size: int = 64
+
+
+@dataclass
+class DBCConfig:
+    """DBC's bisimulation objective (Zhang et al. 2021) on the DrQ-v2 backbone (spec 2.2 and ambiguity 27)."""
+
+    coef: float = 0.5  # bisim_coef; the transition and reward losses have weight 1
+    latent: str = "trunk"
+    distance: str = "huber_elementwise"  # DBC's element-wise smooth-L1; l1 is the paper's form
+    model: str = "probabilistic"  # DBC's local runs; deterministic is DBC's code default
+    model_hidden_dim: int = 512
+    model_batch_size: int = 0  # DBC encodes every next observation
+
+
+@dataclass
 class Config:
     # --- the run ---
     experiment: str = "default"  # first level of runs/<experiment>/<task>/<agent>/seed<k>/
@@ -67,11 +102,21 @@ class Config:
     save_checkpoint: bool = True
     checkpoint_every_frames: int = 100_000
     agent: AgentConfig = field(default_factory=AgentConfig)
+    srl: SRLConfig = field(default_factory=SRLConfig)
+    dbc: DBCConfig = field(default_factory=DBCConfig)
 
 
 _CHOICES = {
     "obs": ("pixels", "states"),
     "precision": ("fp32", "bf16"),
+    "srl.latent": ("trunk", "head", "encoder"),
+    "srl.distance": ("l2", "l1", "huber_elementwise"),
+    "srl.target": ("unrolled", "consecutive", "mean_margin"),
+    "srl.eps_mode": ("joint", "fixed", "nll"),
+    "srl.model": ("deterministic", "probabilistic"),
+    "dbc.latent": ("trunk", "head", "encoder"),
+    "dbc.distance": ("l2", "l1", "huber_elementwise"),
+    "dbc.model": ("deterministic", "probabilistic"),
 }
 
 
@@ -108,8 +153,9 @@ def load_config(overrides=()):
 def validate(cfg):
     """Refuse values that would fail later, or silently train something other than what was asked."""
     for key, choices in _CHOICES.items():
-        if cfg[key] not in choices:
-            raise UserError(f"{key}={cfg[key]} is not one of {', '.join(choices)}")
+        value = OmegaConf.select(cfg, key)
+        if value not in choices:
+            raise UserError(f"{key}={value} is not one of {', '.join(choices)}")
     positive = ("frame_stack", "action_repeat", "image_size", "num_train_frames", "eval_every_frames",
                 "update_every_steps", "replay_buffer_size", "nstep", "batch_size", "feature_dim",
                 "hidden_dim", "checkpoint_every_frames")
@@ -142,6 +188,21 @@ def validate(cfg):
     if "/" in cfg.experiment or cfg.experiment in ("", ".", ".."):
         raise UserError(f"experiment={cfg.experiment!r} must be a plain name without '/'")
     parse_schedule(cfg.stddev_schedule)
+    _validate_objectives(cfg)
+
+
+def _validate_objectives(cfg):
+    if cfg.srl.T < 1:
+        raise UserError(f"srl.T={cfg.srl.T} must be at least 1 (the number of unrolled weak-operator steps)")
+    for key in ("srl.coef", "srl.mu_c", "srl.c1", "srl.fixed_sigma", "dbc.coef"):
+        if OmegaConf.select(cfg, key) < 0:
+            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be zero or more")
+    for key in ("srl.model_hidden_dim", "srl.noise_hidden_dim", "dbc.model_hidden_dim"):
+        if OmegaConf.select(cfg, key) < 1:
+            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be at least 1")
+    for key in ("srl.model_batch_size", "dbc.model_batch_size"):
+        if OmegaConf.select(cfg, key) < 0:
+            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be zero (the whole batch) or more")
 
 
 def _quote_call(override):

@@ -1,24 +1,28 @@
-"""Agents: the DrQ-v2 backbone plus the objectives a method adds. ``make_agent(cfg, ...)`` picks by name."""
+"""Agents: the DrQ-v2 backbone plus the objectives a method adds. ``make_agent(cfg, ...)`` picks by name.
 
+A method is an entry of ``REGISTRY``: a function ``(cfg, repr_dim, action_dim) -> [Objective, ...]``.
+"""
+
+from srl.agents.dbc import DBCObjective
 from srl.agents.drqv2 import DrQV2Agent
-from srl.agents.objective import Objective
+from srl.agents.objective import Encoded, Objective
+from srl.agents.srl import SRLObjective
 from srl.errors import UserError
 
-
-def _drqv2_objectives(cfg, obs_shape, action_dim):
-    return []
-
-
-# agent name -> builder of its objectives. A new method registers its objectives here.
-REGISTRY = {"drqv2": _drqv2_objectives}
+REGISTRY = {
+    "drqv2": lambda cfg, repr_dim, action_dim: [],
+    "srl": lambda cfg, repr_dim, action_dim: [SRLObjective(cfg, repr_dim, action_dim)],
+    "dbc": lambda cfg, repr_dim, action_dim: [DBCObjective(cfg, repr_dim, action_dim)],
+}
 
 
 def make_agent(cfg, obs_shape, obs_dtype, action_dim, device):
     name = cfg.agent.name
     if name not in REGISTRY:
         raise UserError(f"unknown agent {name!r}: choose one of {', '.join(sorted(REGISTRY))}")
-    objectives = REGISTRY[name](cfg, obs_shape, action_dim)
-    return DrQV2Agent(obs_shape, obs_dtype, action_dim, cfg, device, objectives=objectives)
+    build = REGISTRY[name]
+    return DrQV2Agent(obs_shape, obs_dtype, action_dim, cfg, device,
+                      objectives=lambda repr_dim: build(cfg, repr_dim, action_dim))
 
 
-__all__ = ["DrQV2Agent", "Objective", "REGISTRY", "make_agent"]
+__all__ = ["DBCObjective", "DrQV2Agent", "Encoded", "Objective", "REGISTRY", "SRLObjective", "make_agent"]

@@ -2,13 +2,14 @@
 
 Per update, on a batch (s_t, a_t, R_t, Gamma_t, s_{t+n}) whose frames are augmented independently:
 
-    h = E(aug s_t),  h' = sg(E(aug s_{t+n}))
+    h = E(aug s_t),  z = trunk_Q(h),  h' = sg(E(aug s_{t+n}))
     y = R_t + Gamma_t * min_k Qbar_k(h', clamp(mu(h') + clip(sigma xi, -c, c)))        (target, no grad)
-    L_Q = (Q_1(h, a_t) - y)^2 + (Q_2(h, a_t) - y)^2        -> steps encoder and critic (and objectives)
+    L_Q = (Q_1(z, a_t) - y)^2 + (Q_2(z, a_t) - y)^2        -> steps encoder and critic (and objectives)
     L_pi = -min_k Q_k(sg h, clamp(mu(sg h) + clip(sigma xi, -c, c)))                 -> steps the actor only
     Qbar <- tau Q + (1 - tau) Qbar
 
-Objectives add their losses to L_Q before the one backward; the actor never trains the encoder.
+Objectives add their losses to L_Q before the one backward, reading the same h and z (computed once);
+the actor never trains the encoder.
 """
 
 import contextlib
@@ -17,6 +18,7 @@ import copy
 import torch
 import torch.nn.functional as F
 
+from srl.agents.objective import Encoded
 from srl.data.augment import random_shift
 from srl.nets.actor_critic import Actor, Critic
 from srl.nets.encoders import make_encoder
@@ -25,6 +27,8 @@ from srl.utils.schedule import parse_schedule
 
 
 class DrQV2Agent:
+    """``objectives``: Objective modules, or a function of the encoder's output size that builds them."""
+
     def __init__(self, obs_shape, obs_dtype, action_dim, cfg, device, objectives=()):
         self.device = torch.device(device)
         self.stddev = parse_schedule(cfg.stddev_schedule)
@@ -37,6 +41,8 @@ class DrQV2Agent:
         self.critic = Critic(repr_dim, action_dim, cfg.feature_dim, cfg.hidden_dim).to(self.device)
         self.critic_target = copy.deepcopy(self.critic)
         self.critic_target.requires_grad_(False)
+        if callable(objectives):
+            objectives = objectives(repr_dim)
         self.objectives = torch.nn.ModuleList(objectives).to(self.device)
         self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.lr)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
@@ -51,6 +57,10 @@ class DrQV2Agent:
     @property
     def window(self):
         return max((objective.window for objective in self.objectives), default=0)
+
+    @property
+    def window_obs(self):
+        return max((objective.window_obs for objective in self.objectives), default=0)
 
     def autocast(self):
         if self.precision == "bf16":
@@ -85,12 +95,14 @@ class DrQV2Agent:
         batch.obs, batch.next_obs = obs, next_obs
         with self.autocast():
             h = self.encoder(obs)
+            z = self.critic.trunk(h)
             with torch.no_grad():
                 next_h = self.encoder(next_obs)
-            critic_loss, metrics = self.critic_loss(h, batch.action, batch.reward, batch.discount, next_h, step)
+            critic_loss, metrics = self.critic_loss(z, batch.action, batch.reward, batch.discount, next_h, step)
             loss = critic_loss
+            encoded = Encoded(h=h, trunk=z)
             for objective in self.objectives:
-                objective_loss, objective_metrics = objective.loss(self, h, batch, step)
+                objective_loss, objective_metrics = objective.loss(self, encoded, batch, step)
                 loss = loss + objective_loss
                 metrics.update(objective_metrics)
 
@@ -106,13 +118,14 @@ class DrQV2Agent:
         self.num_updates += 1
         return metrics
 
-    def critic_loss(self, h, action, reward, discount, next_h, step):
+    def critic_loss(self, z, action, reward, discount, next_h, step):
+        """The n-step double-Q loss on the trunk output z = trunk_Q(h) (shared with the objectives)."""
         std = self.stddev(step)
         with torch.no_grad():
             next_action = self.actor(next_h, std).sample(clip=self.stddev_clip)
             target_q1, target_q2 = self.critic_target(next_h, next_action)
             target_q = reward + discount * torch.min(target_q1, target_q2).float()
-        q1, q2 = self.critic(h, action)
+        q1, q2 = self.critic.heads(z, action)
         loss = F.mse_loss(q1.float(), target_q) + F.mse_loss(q2.float(), target_q)
         metrics = {"critic_loss": loss.detach(), "critic_q1": q1.detach().float().mean(),
                    "critic_q2": q2.detach().float().mean(), "critic_target_q": target_q.mean(),

@@ -1,20 +1,32 @@
 """The plug-in point of the backbone: representation objectives.
 
-An objective adds a loss to the encoder's update. It sees the augmented batch, the encoder output ``h``
-(with gradient) and the agent (for its critic trunk, its encoder under no_grad, ...). It owns whatever
-parameters it needs; the agent gives them one Adam optimiser and steps it with the encoder's.
-``window`` asks the replay buffer for that many future steps (SRL's T-step target, DBC's 1-step model).
+An objective adds a loss to the encoder's update. It sees the augmented batch, the encoder output and
+the critic trunk's output on it (both with gradient, computed once per update and shared with the critic
+loss), and the agent (for its encoder and trunk under no_grad). It owns whatever parameters it needs; the
+agent gives them one Adam optimiser and steps it with the encoder's, after one backward of the sum.
+
+``window`` asks the replay buffer for that many future actions and rewards (SRL's T-step target, DBC's
+one-step model); ``window_obs`` for the stacked observations of the first that many of those steps.
 """
 
 import abc
+from dataclasses import dataclass
 
+import torch
 import torch.nn as nn
+
+
+@dataclass
+class Encoded:
+    h: torch.Tensor  # E_omega(aug s_t), with gradient
+    trunk: torch.Tensor  # the critic's trunk (Linear -> LayerNorm -> tanh) on h, with gradient
 
 
 class Objective(nn.Module, metaclass=abc.ABCMeta):
     name = "objective"
     window = 0
+    window_obs = 0
 
     @abc.abstractmethod
-    def loss(self, agent, h, batch, step):
+    def loss(self, agent, encoded, batch, step):
         """Return ``(scalar loss to add to the critic loss, metrics dict of detached scalars)``."""

@@ -5,6 +5,8 @@ latent model, ``f_theta`` the noise network, ``mu_c`` the margin's mean, ``gamma
 number of unrolled steps of the weak operator.
 """
 
+from typing import NamedTuple
+
 import torch
 import torch.nn.functional as F
 
@@ -41,21 +43,31 @@ def w2_diagonal_gaussian(mu_i, sigma_i, mu_j, sigma_j):
     return ((mu_i - mu_j).pow(2).sum(-1) + (sigma_i - sigma_j).pow(2).sum(-1)).sqrt()
 
 
+class WeakTarget(NamedTuple):
+    value: torch.Tensor  # (B,) T^(T)(s_i, s_j); differentiable in theta only
+    margin: torch.Tensor  # (B,) the first margin sample eps_0 = mu_c + xi_0 f_theta(z_i, z_j), detached
+    f_theta: torch.Tensor  # (B,) f_theta averaged over the steps that drew a margin, detached
+
+
 def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=None, mode="unrolled",
-                      generator=None):
+                      valid_steps=None, generator=None):
     """The T-step weak-bisimulation target T^(T)(s_i, s_j), for pairs (i, perm[i]), with no gradient to z.
 
-    ``z``: (B, D) frozen latents; ``actions``: (B, T, A) replay actions a_t .. a_{t+T-1}; ``latent_model(z, a)``
-    returns the predicted next latent (its mean); ``noise(z_i, z_j)`` returns f_theta >= 0 of shape (B,).
-    With z^0 = z and z^{k+1} = P_psi(z^k, a_{t+k}), and a fresh xi_k ~ N(0, 1) for every step:
+    ``z``: (B, D) frozen latents; ``actions``: (B, T, A) replay actions a_t .. a_{t+T-1};
+    ``latent_model(z, a)`` returns the next-latent distribution P_psi(.|z, a) as ``(mu, sigma)`` (sigma = 0
+    for a deterministic model); ``noise(z_i, z_j)`` returns f_theta >= 0 of shape (B,).
+    With z^0 = z, z^{k+1} = mu_psi(z^k, a_{t+k}) (the rollout follows the means), W_k the closed-form W2
+    between the step-k predictions of the two members (||z_i^k - z_j^k||_2 for a deterministic model) and a
+    fresh xi_k ~ N(0, 1) for every step:
 
-    * ``unrolled`` (default, spec 8.2): sum_{k<T} gamma^k eps_k + gamma^T ||z_i^T - z_j^T||_2,
+    * ``unrolled`` (default, spec 8.2): sum_{k<T} gamma^k eps_k + gamma^T W_T,
       eps_k = mu_c + xi_k f_theta(z_i^k, z_j^k): the weak operator F_W applied T times;
-    * ``consecutive`` (alternative B): eps_0 + sum_{k=1}^{T} gamma^k ||z_i^k - z_j^k||_2;
+    * ``consecutive`` (alternative B): eps_0 + sum_{k=1}^{T} gamma^k W_k;
     * ``mean_margin`` (alternative C): as ``unrolled`` with eps_k = mu_c for k >= 1.
 
-    The margin's noise term stays differentiable in theta (reparameterisation); the latents and the model
-    are frozen. Returns (target (B,), mean f_theta over the steps (B,)).
+    ``valid_steps`` (B,) counts the actions inside each sample's episode; a pair is unrolled for
+    K_ij = min(valid_i, valid_j) <= T steps (T^(K_ij)), as n-step returns stop at an episode's end.
+    The margin's noise term stays differentiable in theta (reparameterisation); latents and model are frozen.
     """
     if mode not in TARGET_MODES:
         raise ValueError(f"target mode {mode!r} is not one of {', '.join(TARGET_MODES)}")
@@ -69,20 +81,29 @@ def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=
         return mu_c + xi * f, f
 
     latent = z.detach()
-    target = torch.zeros(z.shape[0], device=z.device, dtype=z.dtype)
-    noise_levels = []
+    running = torch.zeros(z.shape[0], device=z.device, dtype=z.dtype)
+    after_step = []  # T^(k) for k = 1..T: what a pair whose episode ends after k steps gets
+    noise_levels, first_margin = [], None
     for k in range(steps):
         if k == 0 or mode == "unrolled":
             eps_k, f = margin(latent, latent[perm])
             noise_levels.append(f)
         else:
-            eps_k = torch.full_like(target, mu_c)
-        if k == 0 or mode != "consecutive":
-            target = target + gamma**k * eps_k
+            eps_k = torch.full_like(running, mu_c)
+        if k == 0:
+            first_margin = eps_k
         with torch.no_grad():
-            latent = latent_model(latent, actions[:, k]).detach()
+            mu, sigma = latent_model(latent, actions[:, k])
+            w = w2_diagonal_gaussian(mu, sigma, mu[perm], sigma[perm]).to(running.dtype)
+        latent = mu.detach()
         if mode == "consecutive":
-            target = target + gamma ** (k + 1) * torch.linalg.vector_norm(latent - latent[perm], dim=-1)
-    if mode != "consecutive":
-        target = target + gamma**steps * torch.linalg.vector_norm(latent - latent[perm], dim=-1)
-    return target, torch.stack(noise_levels).mean(0)
+            running = running + (eps_k if k == 0 else 0.0) + gamma ** (k + 1) * w
+            after_step.append(running)
+        else:
+            running = running + gamma**k * eps_k
+            after_step.append(running + gamma ** (k + 1) * w)
+    target = after_step[-1]
+    if valid_steps is not None:
+        pair_steps = torch.minimum(valid_steps, valid_steps[perm]).clamp(1, steps).long()
+        target = torch.stack(after_step).gather(0, (pair_steps - 1)[None]).squeeze(0)
+    return WeakTarget(target, first_margin.detach(), torch.stack(noise_levels).mean(0).detach())

@@ -33,7 +33,7 @@ class Batch:
     discount: torch.Tensor  # (B, 1): bootstrap factor gamma^m, 0 after a termination
     next_obs: torch.Tensor  # stacked observation m steps later
     # Present when sampled with window=T > 0 (multi-step objectives: SRL's T-step target, DBC's 1-step model).
-    window_obs: Optional[torch.Tensor] = None  # (B, T, k*C, H, W): stacked observations 1..T steps later
+    window_obs: Optional[torch.Tensor] = None  # (B, T', k*C, H, W): stacked observations 1..T' <= T steps later
     window_action: Optional[torch.Tensor] = None  # (B, T, A): actions a_t .. a_{t+T-1}
     window_reward: Optional[torch.Tensor] = None  # (B, T): immediate rewards r_{t+1} .. r_{t+T}
     window_mask: Optional[torch.Tensor] = None  # (B, T): 1 where step j lies inside the episode
@@ -104,7 +104,10 @@ class ReplayBuffer:
                         (self.obs, self.action, self.reward, self.position, self.last, self.terminal))
         return per_entry * (1 + 1 / episode_length) if episode_length else per_entry
 
-    def sample(self, batch_size, window=0):
+    def sample(self, batch_size, window=0, window_obs=None):
+        """A batch; with ``window`` T, also the next T actions and rewards, and the stacked observations of
+        the first ``window_obs`` of those steps (default all T: an objective that needs only s_{t+1} saves
+        the stacking of the others)."""
         starts, steps, lookahead_last = self._sample_starts(batch_size, max(self.nstep, window))
         n = self.nstep
         offsets = torch.arange(1, n + 1, device=self.device)
@@ -121,7 +124,9 @@ class ReplayBuffer:
             offsets = torch.arange(1, window + 1, device=self.device)
             mask = offsets[None, :] <= lookahead_last[:, None]
             clamped = starts[:, None] + torch.minimum(offsets[None, :], lookahead_last[:, None])
-            batch.window_obs = self._stack(clamped.reshape(-1)).reshape(batch_size, window, *batch.obs.shape[1:])
+            seen = window if window_obs is None else min(window_obs, window)
+            batch.window_obs = self._stack(clamped[:, :seen].reshape(-1)).reshape(batch_size, seen,
+                                                                                  *batch.obs.shape[1:])
             batch.window_action = self.action[clamped % self.capacity] * mask[..., None]
             batch.window_reward = self.reward[clamped % self.capacity] * mask
             batch.window_mask = mask.float()

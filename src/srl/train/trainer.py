@@ -162,7 +162,8 @@ class Trainer:
                 if not np.isfinite(action).all():  # NaN weights: the simulator would fail next, less clearly
                     self._stop_non_finite("the policy's action", action)
             if self.step >= seed_steps and self.step % cfg.update_every_steps == 0:
-                metrics = agent.update(buffer.sample(cfg.batch_size, window=agent.window), self.step)
+                batch = buffer.sample(cfg.batch_size, window=agent.window, window_obs=agent.window_obs)
+                metrics = agent.update(batch, self.step)
                 for key, value in metrics.items():
                     sums[key] = sums[key] + value if key in sums else value
                 count += 1

@@ -1,0 +1,74 @@
+"""DBC (Zhang et al. 2021), its bisimulation objective on the DrQ-v2 backbone (spec 2.2; ambiguity 27).
+
+Per update, with pairs (i, j = perm[i]), immediate rewards r (not the n-step return) and z with gradient:
+
+    (mu, sigma) = P(z, a_t);  z' = sg(z(s_{t+1}))
+    L_T = mean[ 1/2 ((mu - z') / sigma)^2 + log sigma ]        (sigma = 1 for a deterministic model: 1/2 MSE)
+    L_R = (R(mu + sigma xi) - r)^2
+    L_bisim = mean( d(z_i, z_j) - |r_i - r_j| - gamma W2(P(.|sg z_i, a_i), P(.|sg z_j, a_j)) )^2
+    L = coef L_bisim + L_T + L_R                                (all three train the encoder, as in DBC)
+
+DBC's distances are element-wise smooth-L1 (B x 50) with the per-dimension W2 sqrt((mu_i - mu_j)^2 +
+(sigma_i - sigma_j)^2); ``dbc.distance=l1`` gives the paper's ||z_i - z_j||_1 with the closed-form W2.
+"""
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from srl.agents.latents import LatentSpace
+from srl.agents.objective import Objective
+from srl.bisim.metric import latent_distance, pair_permutation, w2_diagonal_gaussian
+from srl.nets.latent_model import LatentModel
+
+
+class DBCObjective(Objective):
+    name = "dbc"
+    window = 1  # the immediate reward r_t
+    window_obs = 1  # s_{t+1}, the transition model's target
+
+    def __init__(self, cfg, repr_dim, action_dim):
+        super().__init__()
+        dbc = cfg.dbc
+        self.coef, self.gamma, self.distance, self.model_rows = dbc.coef, cfg.discount, dbc.distance, dbc.model_batch_size
+        self.latent = LatentSpace(dbc.latent, repr_dim, cfg.feature_dim)
+        dim = self.latent.dim
+        self.model = LatentModel(dim, action_dim, dbc.model_hidden_dim, probabilistic=dbc.model == "probabilistic")
+        self.reward_decoder = nn.Sequential(nn.Linear(dim, 512), nn.LayerNorm(512), nn.ReLU(), nn.Linear(512, 1))
+
+    def loss(self, agent, encoded, batch, step):
+        z = self.latent(encoded)
+        reward = batch.window_reward[:, :1]
+        mu, sigma = (t.float() for t in self.model(z, batch.action))
+        transition_loss, model_error = self.transition_loss(agent, mu, sigma, batch)
+        predicted = mu + sigma * torch.randn_like(sigma)
+        reward_loss = F.mse_loss(self.reward_decoder(predicted).float(), reward)
+        bisim_loss, metrics = self.bisim_loss(z, reward, mu.detach(), sigma.detach())
+        metrics.update({"dbc_transition_loss": transition_loss.detach(), "dbc_reward_loss": reward_loss.detach(),
+                        "model_error": model_error})
+        return self.coef * bisim_loss + transition_loss + reward_loss, metrics
+
+    def transition_loss(self, agent, mu, sigma, batch):
+        rows = min(self.model_rows, mu.shape[0]) or mu.shape[0]
+        next_z = self.latent.frozen(agent, batch.window_obs[:rows, 0])
+        mu, sigma = mu[:rows], sigma[:rows]
+        if self.model.probabilistic:
+            loss = (0.5 * ((mu - next_z) / sigma).pow(2) + sigma.log()).mean()
+        else:
+            loss = 0.5 * (mu - next_z).pow(2).mean()
+        return loss, (mu - next_z).detach().pow(2).sum(-1).mean()
+
+    def bisim_loss(self, z, reward, mu, sigma):
+        perm = pair_permutation(z.shape[0], device=z.device)
+        if self.distance == "huber_elementwise":
+            reward_diff = F.smooth_l1_loss(reward, reward[perm], reduction="none")  # (B, 1), broadcast
+            transition = ((mu - mu[perm]).pow(2) + (sigma - sigma[perm]).pow(2)).sqrt()  # (B, D)
+        else:
+            reward_diff = (reward - reward[perm]).abs().squeeze(-1)
+            transition = w2_diagonal_gaussian(mu, sigma, mu[perm], sigma[perm])
+        target = reward_diff + self.gamma * transition
+        loss = (latent_distance(z, z[perm], self.distance) - target).pow(2).mean()
+        with torch.no_grad():
+            l2 = latent_distance(z, z[perm], "l2")
+        return loss, {"dbc_loss": loss.detach(), "latent_distance": l2.mean(), "bisim_target": target.mean(),
+                      "bisim_margin": reward_diff.mean(), "latent_norm": z.detach().norm(dim=-1).mean()}

@@ -1,0 +1,98 @@
+"""SRL: the reward-free weak-bisimulation objective on the DrQ-v2 backbone (Algorithm 1 of the appendix).
+
+Per update, on the critic's augmented batch, with pairs (i, j = perm[i]) and zbar = sg(z):
+
+    eps_k = mu_c + xi_k f_theta(zhat_i^k, zhat_j^k),  xi_k ~ N(0, 1)                   (line 12, margin)
+    T^(T)(s_i, s_j) = sum_{k<T} gamma^k eps_k + gamma^T W2(P_psi(zhat_i^{T-1}), P_psi(zhat_j^{T-1}))
+    L_SRL(omega, theta) = mean_pairs ( ||z_i - z_j||_2 - T^(T)(s_i, s_j; sg omega, theta) )^2   (line 13)
+    L_psi = mean || P_psi(zbar_t, a_t) - zbar_{t+1} ||^2                                (line 15, frozen latents)
+
+zhat^0 = zbar, zhat^{k+1} = P_psi(zhat^k, a_{t+k}) with the replay actions. L_SRL trains the encoder, the
+latent's trunk and (eps_mode=joint) f_theta; L_psi trains only the latent model. The reward enters SRL only
+through the critic. In joint mode E[L_SRL] = (d - mu_c - gamma W)^2 + f_theta^2 for T = 1, so the loss drives
+f_theta towards zero (spec 8.3, ambiguity 5): the ``f_theta`` column of train.csv shows how fast.
+"""
+
+import torch
+
+from srl.agents.latents import LatentSpace
+from srl.agents.objective import Objective
+from srl.bisim.metric import latent_distance, pair_permutation, w2_diagonal_gaussian, weak_bisim_target
+from srl.nets.latent_model import LatentModel
+from srl.nets.noise import NoiseNetwork
+
+
+class SRLObjective(Objective):
+    name = "srl"
+    window_obs = 1  # s_{t+1}, the latent model's target
+
+    def __init__(self, cfg, repr_dim, action_dim):
+        super().__init__()
+        srl = cfg.srl
+        self.window = srl.T
+        self.coef, self.mu_c, self.gamma = srl.coef, srl.mu_c, cfg.discount
+        self.distance, self.target_mode, self.eps_mode = srl.distance, srl.target, srl.eps_mode
+        self.fixed_sigma, self.model_rows = srl.fixed_sigma, srl.model_batch_size
+        self.latent = LatentSpace(srl.latent, repr_dim, cfg.feature_dim)
+        self.model = LatentModel(self.latent.dim, action_dim, srl.model_hidden_dim,
+                                 probabilistic=srl.model == "probabilistic")
+        self.noise = None if srl.eps_mode == "fixed" else NoiseNetwork(self.latent.dim, srl.noise_hidden_dim)
+
+    def loss(self, agent, encoded, batch, step):
+        z = self.latent(encoded)
+        perm = pair_permutation(z.shape[0], device=z.device)
+        bisim_loss, metrics = self.bisim_loss(z, perm, batch)
+        model_loss, model_metrics = self.model_loss(agent, z.detach(), batch)
+        loss = self.coef * bisim_loss + model_loss
+        metrics.update(model_metrics)
+        if self.eps_mode == "nll":
+            noise_loss = self.noise_nll(z.detach(), perm, batch)
+            loss = loss + noise_loss
+            metrics["srl_noise_nll"] = noise_loss.detach()
+        return loss, metrics
+
+    def margin_std(self, z_i, z_j):
+        """f_theta as the target uses it: trained through the target (joint), fit by its own NLL (nll), or fixed."""
+        if self.noise is None:
+            return torch.full(z_i.shape[:1], self.fixed_sigma, device=z_i.device, dtype=z_i.dtype)
+        f = self.noise(z_i, z_j).float()
+        return f.detach() if self.eps_mode == "nll" else f
+
+    def predict(self, z, action):
+        mu, sigma = self.model(z, action)
+        return mu.float(), sigma.float()
+
+    def bisim_loss(self, z, perm, batch):
+        """L_SRL = mean (d(z_i, z_j) - T^(T)(s_i, s_j))^2, gradient to z (both members) and theta only."""
+        target = weak_bisim_target(z.detach(), batch.window_action, perm, self.predict, self.margin_std,
+                                   self.gamma, self.mu_c, mode=self.target_mode,
+                                   valid_steps=batch.window_mask.sum(1))
+        distance = latent_distance(z, z[perm], self.distance)
+        value = target.value if distance.dim() == 1 else target.value[:, None]  # element-wise: per dimension
+        loss = (distance - value).pow(2).mean()
+        with torch.no_grad():
+            l2 = latent_distance(z, z[perm], "l2")
+        return loss, {"srl_loss": loss.detach(), "latent_distance": l2.mean(), "bisim_target": target.value.detach().mean(),
+                      "bisim_margin": target.margin.mean(), "f_theta": target.f_theta.mean(),
+                      "latent_norm": z.detach().norm(dim=-1).mean()}
+
+    def model_loss(self, agent, frozen, batch):
+        """L_psi on frozen latents: MSE (deterministic) or Gaussian NLL (probabilistic); never trains the encoder."""
+        rows = min(self.model_rows, frozen.shape[0]) or frozen.shape[0]
+        next_z = self.latent.frozen(agent, batch.window_obs[:rows, 0])
+        mu, sigma = self.predict(frozen[:rows], batch.action[:rows])
+        error = (mu - next_z).pow(2).sum(-1).mean()
+        if self.model.probabilistic:
+            loss = (0.5 * ((mu - next_z) / sigma).pow(2) + sigma.log()).sum(-1).mean()
+        else:
+            loss = error
+        return loss, {"srl_model_loss": loss.detach(), "model_error": error.detach()}
+
+    def noise_nll(self, frozen, perm, batch):
+        """eps_mode=nll: f_theta as the std of r = d_ij - mu_c - gamma W2(P_psi(i), P_psi(j)), by Gaussian NLL."""
+        with torch.no_grad():
+            mu, sigma = self.predict(frozen, batch.action)
+            residual = (latent_distance(frozen, frozen[perm], "l2") - self.mu_c
+                        - self.gamma * w2_diagonal_gaussian(mu, sigma, mu[perm], sigma[perm]))
+        f = self.noise(frozen, frozen[perm]).float()
+        return (f.log() + residual.pow(2) / (2 * f.pow(2))).mean()
