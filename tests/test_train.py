@@ -161,3 +161,42 @@ def test_seeded_runs_repeat_bit_for_bit(tiny, obs):
     for key, value in _flatten(a["agent"]["encoder"]).items():
         assert torch.equal(value, _flatten(b["agent"]["encoder"])[key])
     assert without_timing(rows(first / "train.csv")) == without_timing(rows(second / "train.csv"))
+
+
+DIAGNOSTICS = {"srl": ("srl_loss", "latent_distance", "bisim_target", "bisim_margin", "f_theta", "model_error",
+                       "latent_norm", "srl_model_loss"),
+               "dbc": ("dbc_loss", "latent_distance", "bisim_target", "bisim_margin", "model_error", "latent_norm",
+                       "dbc_transition_loss", "dbc_reward_loss")}
+
+
+@pytest.mark.parametrize("agent", ["srl", "dbc"])
+@pytest.mark.parametrize("obs", ["pixels", "states"])
+def test_objectives_train_on_dmc_and_log_their_diagnostics(tiny, agent, obs):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run_dir = Trainer(load_config(tiny + [f"agent={agent}", f"obs={obs}", "num_train_frames=400"]), quiet=True).run()
+    train = rows(run_dir / "train.csv")
+    assert str(run_dir).endswith(f"cartpole_balance/{agent}/seed1") and int(train[-1]["frame"]) == 400
+    updated = [r for r in train if r["critic_loss"]]
+    assert len(updated) == 3
+    for column in DIAGNOSTICS[agent]:
+        values = [float(r[column]) for r in updated]
+        assert all(torch.isfinite(torch.tensor(values))), column
+    assert all(float(r["latent_distance"]) > 0 and float(r["latent_norm"]) > 0 for r in updated)
+    events = EventAccumulator(str(run_dir / "tb")).Reload()
+    assert {f"train/{c}" for c in DIAGNOSTICS[agent]} <= set(events.Tags()["scalars"])
+
+
+def test_an_srl_run_extended_from_its_checkpoint_equals_one_run_straight_through(tiny):
+    overrides = tiny + ["agent=srl", "obs=states"]
+    straight = Trainer(load_config(overrides + ["experiment=straight", "num_train_frames=400"]), quiet=True).run()
+    Trainer(load_config(overrides + ["experiment=extended", "num_train_frames=200"]), quiet=True).run()
+    extended = Trainer(load_config(overrides + ["experiment=extended", "num_train_frames=400"]), quiet=True).run()
+    a, b = checkpoint.load(straight / "checkpoint.pt"), checkpoint.load(extended / "checkpoint.pt")
+    for part in ("encoder", "critic", "objectives", "objective_opt"):
+        flat_a, flat_b = _flatten(a["agent"][part]), _flatten(b["agent"][part])
+        assert flat_a.keys() == flat_b.keys(), part
+        for key in flat_a:  # None options flatten to NaN
+            assert torch.equal(flat_a[key], flat_b[key]) or (flat_a[key].isnan().all() and flat_b[key].isnan().all()), \
+                f"{part}.{key} differs"
+    assert without_timing(rows(straight / "train.csv")) == without_timing(rows(extended / "train.csv"))

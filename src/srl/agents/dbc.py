@@ -58,17 +58,21 @@ class DBCObjective(Objective):
             loss = 0.5 * (mu - next_z).pow(2).mean()
         return loss, (mu - next_z).detach().pow(2).sum(-1).mean()
 
-    def bisim_loss(self, z, reward, mu, sigma):
-        perm = pair_permutation(z.shape[0], device=z.device)
+    def bisim_loss(self, z, reward, mu, sigma, perm=None):
+        perm = pair_permutation(z.shape[0], device=z.device) if perm is None else perm
         if self.distance == "huber_elementwise":
             reward_diff = F.smooth_l1_loss(reward, reward[perm], reduction="none")  # (B, 1), broadcast
-            transition = ((mu - mu[perm]).pow(2) + (sigma - sigma[perm]).pow(2)).sqrt()  # (B, D)
         else:
             reward_diff = (reward - reward[perm]).abs().squeeze(-1)
-            transition = w2_diagonal_gaussian(mu, sigma, mu[perm], sigma[perm])
-        target = reward_diff + self.gamma * transition
+        target = reward_diff + self.gamma * self.transition_distance(mu, sigma, perm)
         loss = (latent_distance(z, z[perm], self.distance) - target).pow(2).mean()
         with torch.no_grad():
             l2 = latent_distance(z, z[perm], "l2")
         return loss, {"dbc_loss": loss.detach(), "latent_distance": l2.mean(), "bisim_target": target.mean(),
                       "bisim_margin": reward_diff.mean(), "latent_norm": z.detach().norm(dim=-1).mean()}
+
+    def transition_distance(self, mu, sigma, perm):
+        """W2 between the pair's predicted next-latent Gaussians: per dimension for the element-wise distance."""
+        if self.distance == "huber_elementwise":
+            return ((mu - mu[perm]).pow(2) + (sigma - sigma[perm]).pow(2)).sqrt()  # (B, D)
+        return w2_diagonal_gaussian(mu, sigma, mu[perm], sigma[perm])

@@ -41,3 +41,26 @@ save_video: false
 use_tb: true
 save_checkpoint: true
 checkpoint_every_frames: 100000
+
+# Sections read only by the agents that use them (agent=srl, agent=dbc); typed in srl/config.py.
+srl:
+  coef: 1.0
+  T: 2
+  mu_c: 0.5
+  c1: 0.1
+  latent: trunk
+  distance: l2
+  target: unrolled
+  eps_mode: joint
+  fixed_sigma: 0.1
+  model: deterministic
+  model_hidden_dim: 512
+  noise_hidden_dim: 256
+  model_batch_size: 64
+dbc:
+  coef: 0.5
+  latent: trunk
+  distance: huber_elementwise
+  model: probabilistic
+  model_hidden_dim: 512
+  model_batch_size: 0

@@ -72,8 +72,11 @@ class Logger:
         getattr(self, kind).write(row)
         if self._tb is not None:
             for key, value in row.items():
-                if key != "frame" and isinstance(_format(value), (int, float)):
-                    self._tb.add_scalar(f"{kind}/{key}", _format(value), row["frame"])
+                if hasattr(value, "item"):
+                    value = value.item()
+                # bool is an int too, but not a curve; the CSV's rounding is for the CSV only.
+                if key != "frame" and isinstance(value, (int, float)) and not isinstance(value, bool):
+                    self._tb.add_scalar(f"{kind}/{key}", value, row["frame"])
 
     def state(self):
         return {"train_rows": len(self.train), "eval_rows": len(self.eval)}
