@@ -90,14 +90,16 @@ def test_alternative_targets_by_hand(mode):
     assert target.tolist() == pytest.approx([expected, expected], abs=1e-5)
 
 
-def test_the_margin_noise_trains_theta_and_nothing_flows_to_the_latents():
+def test_the_margin_noise_trains_theta_and_nothing_flows_to_the_latents_or_the_model():
     z = torch.randn(8, 4, requires_grad=True)
     scale = torch.nn.Parameter(torch.tensor(0.3))
-    noise = lambda z_i, z_j: scale * torch.ones(z_i.shape[0])  # noqa: E731
-    target = weak_bisim_target(z, torch.randn(8, 2, 4), pair_permutation(8), shift_model, noise, GAMMA, MU_C).value
+    noise = lambda z_i, z_j: scale * (z_i - z_j).abs().sum(-1)  # noqa: E731  (reads the latents)
+    weights = torch.nn.Linear(8, 4)
+    model = lambda z, a: (weights(torch.cat([z, a], -1)), torch.zeros_like(z))  # noqa: E731
+    target = weak_bisim_target(z, torch.randn(8, 2, 4), pair_permutation(8), model, noise, GAMMA, MU_C).value
     target.sum().backward()
     assert scale.grad is not None and scale.grad.abs() > 0
-    assert z.grad is None
+    assert z.grad is None and weights.weight.grad is None and weights.bias.grad is None
 
 
 def test_pairs_stop_unrolling_where_either_episode_ends():
@@ -118,3 +120,18 @@ def test_a_probabilistic_model_enters_through_the_closed_form_w2():
     noise = lambda z_i, z_j: torch.zeros(z_i.shape[0])  # noqa: E731
     target = weak_bisim_target(z, torch.zeros(2, 1, 2), torch.tensor([1, 0]), model, noise, 0.9, 0.5).value
     assert target.tolist() == pytest.approx([0.5 + 0.9 * math.sqrt(1.0 + 1.5**2)] * 2, abs=1e-6)
+
+
+def test_the_element_wise_target_shares_the_margins_across_dimensions():
+    z = torch.tensor([[0.0, 0.0], [3.0, 4.0]])
+    actions = torch.tensor([[[1.0, 0.0], [1.0, 0.0]], [[0.0, 0.0], [0.0, 0.0]]])
+    noise = lambda z_i, z_j: torch.zeros(z_i.shape[0])  # noqa: E731
+    perm = torch.tensor([1, 0])
+    for mode, expected in (("unrolled", [0.5 + 0.9 * 0.5 + 0.81 * 1.0, 0.5 + 0.9 * 0.5 + 0.81 * 4.0]),
+                           ("consecutive", [0.5 + 0.9 * 2.0 + 0.81 * 1.0, 0.5 + 0.9 * 4.0 + 0.81 * 4.0])):
+        target = weak_bisim_target(z, actions, perm, shift_model, noise, 0.9, 0.5, mode=mode, elementwise=True)
+        assert target.value.shape == (2, 2)
+        assert target.value[0].tolist() == pytest.approx(expected, abs=1e-6), mode
+    valid = torch.tensor([1, 2])
+    short = weak_bisim_target(z, actions, perm, shift_model, noise, 0.9, 0.5, valid_steps=valid, elementwise=True)
+    assert short.value[1].tolist() == pytest.approx([0.5 + 0.9 * 2.0, 0.5 + 0.9 * 4.0], abs=1e-6)

@@ -107,20 +107,20 @@ def test_srl_loss_trains_encoder_latent_and_f_theta_only(latent):
 
 
 def test_the_latent_model_loss_trains_the_latent_model_alone():
-    agent = make("srl")
+    # The whole objective with the SRL term switched off (and no noise network): what is left is L_psi.
+    agent = make("srl", ["srl.coef=0", "srl.eps_mode=fixed"])
     objective, batch = agent.objectives[0], window_batch()
-    encoded = encode(agent, batch)
-    loss, metrics = objective.model_loss(agent, objective.latent(encoded).detach(), batch)
+    loss, metrics = objective.loss(agent, encode(agent, batch), batch, 10_000)
     loss.backward()
     assert has_grad(objective.model)
-    for module in (agent.encoder, agent.critic, agent.actor, objective.noise):
+    for module in (agent.encoder, agent.critic, agent.actor):
         assert not has_grad(module)
-    assert metrics["model_error"].item() == pytest.approx(loss.item())  # deterministic: the loss is the MSE
+    assert metrics["model_error"].item() == pytest.approx(metrics["srl_model_loss"].item())  # deterministic: MSE
 
 
 def test_the_latent_model_learns_its_target_on_frozen_latents():
-    agent = make("srl", ["srl.model_batch_size=0"])
-    objective, batch = agent.objectives[0], window_batch()
+    agent = make("srl", ["srl.model_batch_size=0"], obs_shape=(5,), dtype=torch.float32)
+    objective, batch = agent.objectives[0], window_batch(obs_shape=(5,), dtype=torch.float32)
     frozen = objective.latent(encode(agent, batch)).detach()
     optimizer = torch.optim.Adam(objective.model.parameters(), lr=1e-3)
     torch.manual_seed(0)  # the same shift of the next frames every step
@@ -200,6 +200,19 @@ def test_pairs_near_an_episode_end_get_a_shorter_target():
     assert loss.item() == pytest.approx(by_hand.item(), rel=1e-5)
 
 
+def test_the_element_wise_distance_regresses_each_dimension_on_its_own_target():
+    objective = make("srl", ["srl.T=1", "srl.distance=huber_elementwise", "srl.eps_mode=fixed",
+                             "srl.fixed_sigma=0"]).objectives[0]
+    z = torch.randn(16, 16)
+    batch = window_batch(window=1)
+    perm = torch.roll(torch.arange(16), 1)
+    loss, _ = objective.bisim_loss(z, perm, batch)
+    mu, sigma = objective.predict(z, batch.window_action[:, 0])
+    target = 0.5 + 0.99 * ((mu - mu[perm]).pow(2) + (sigma - sigma[perm]).pow(2)).sqrt()  # (B, D), DBC's form
+    assert loss.item() == pytest.approx((F.smooth_l1_loss(z, z[perm], reduction="none") - target).pow(2).mean().item(),
+                                        rel=1e-5)
+
+
 @pytest.mark.parametrize("overrides", [["srl.target=consecutive"], ["srl.target=mean_margin"],
                                        ["srl.distance=l1"], ["srl.distance=huber_elementwise"],
                                        ["srl.model=probabilistic"], ["srl.T=3"], ["precision=bf16"]])
@@ -249,7 +262,8 @@ def test_dbc_bisim_loss_by_hand_paper_form():
 
 
 def test_dbc_losses_train_encoder_model_and_decoder_and_use_the_immediate_reward():
-    agent = make("dbc")
+    # Bisimulation term off: the transition and reward losses alone must still reach the encoder.
+    agent = make("dbc", ["dbc.coef=0"])
     objective, batch = agent.objectives[0], window_batch(window=1)
     encoded = encode(agent, batch)
     loss, metrics = objective.loss(agent, encoded, batch, 10_000)

@@ -35,7 +35,7 @@ class SRLConfig:
     # the condition of Theorems 4.4 and 4.5. Kept so a run records the assumption it was configured under.
     c1: float = 0.1
     latent: str = "trunk"  # trunk (critic's Linear-LN-tanh), head (own projection on the encoder), encoder (raw h)
-    distance: str = "l2"  # l2 (appendix D.1), l1, huber_elementwise (DBC parity)
+    distance: str = "l2"  # l2 (appendix D.1), l1, huber_elementwise (DBC's per-dimension form, shared margins)
     target: str = "unrolled"  # unrolled (8.2), consecutive (alternative B), mean_margin (alternative C)
     eps_mode: str = "joint"  # joint (theta by the encoder loss), fixed (f = fixed_sigma), nll (f fit by Gaussian NLL)
     fixed_sigma: float = 0.1  # the margin's std when eps_mode=fixed
@@ -180,9 +180,10 @@ def validate(cfg):
         raise UserError(f"replay_device={cfg.replay_device} must be cpu or same")
     if cfg.device != "auto" and not (cfg.device == "cpu" or cfg.device.startswith("cuda")):
         raise UserError(f"device={cfg.device} must be auto, cpu, cuda or cuda:<index>")
-    if cfg.replay_buffer_size <= cfg.nstep + cfg.frame_stack:
-        raise UserError(f"replay_buffer_size={cfg.replay_buffer_size} cannot hold one n-step sample: make it "
-                        f"larger than nstep + frame_stack ({cfg.nstep + cfg.frame_stack})")
+    lookahead = max(cfg.nstep, cfg.srl.T if cfg.agent.name == "srl" else 1)
+    if cfg.replay_buffer_size <= lookahead + cfg.frame_stack:
+        raise UserError(f"replay_buffer_size={cfg.replay_buffer_size} cannot hold one sample: make it larger "
+                        f"than max(nstep, srl.T) + frame_stack ({lookahead + cfg.frame_stack})")
     if cfg.batch_size > cfg.replay_buffer_size:
         raise UserError(f"batch_size={cfg.batch_size} exceeds replay_buffer_size={cfg.replay_buffer_size}")
     if "/" in cfg.experiment or cfg.experiment in ("", ".", ".."):

@@ -18,7 +18,7 @@ import torch.nn.functional as F
 
 from srl.agents.latents import LatentSpace
 from srl.agents.objective import Objective
-from srl.bisim.metric import latent_distance, pair_permutation, w2_diagonal_gaussian
+from srl.bisim.metric import latent_distance, pair_permutation, w2_diagonal_gaussian, w2_per_dimension
 from srl.nets.latent_model import LatentModel
 
 
@@ -30,7 +30,8 @@ class DBCObjective(Objective):
     def __init__(self, cfg, repr_dim, action_dim):
         super().__init__()
         dbc = cfg.dbc
-        self.coef, self.gamma, self.distance, self.model_rows = dbc.coef, cfg.discount, dbc.distance, dbc.model_batch_size
+        self.coef, self.gamma, self.distance = dbc.coef, cfg.discount, dbc.distance
+        self.model_rows = dbc.model_batch_size
         self.latent = LatentSpace(dbc.latent, repr_dim, cfg.feature_dim)
         dim = self.latent.dim
         self.model = LatentModel(dim, action_dim, dbc.model_hidden_dim, probabilistic=dbc.model == "probabilistic")
@@ -73,6 +74,5 @@ class DBCObjective(Objective):
 
     def transition_distance(self, mu, sigma, perm):
         """W2 between the pair's predicted next-latent Gaussians: per dimension for the element-wise distance."""
-        if self.distance == "huber_elementwise":
-            return ((mu - mu[perm]).pow(2) + (sigma - sigma[perm]).pow(2)).sqrt()  # (B, D)
-        return w2_diagonal_gaussian(mu, sigma, mu[perm], sigma[perm])
+        w2 = w2_per_dimension if self.distance == "huber_elementwise" else w2_diagonal_gaussian
+        return w2(mu, sigma, mu[perm], sigma[perm])

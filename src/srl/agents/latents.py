@@ -37,7 +37,7 @@ class LatentSpace(nn.Module):
 
     @torch.no_grad()
     def frozen(self, agent, obs):
-        """sg(z) of other observations (the next ones, for a latent model), augmented as the batch was."""
+        """sg(z) of other observations (the next ones, for a latent model), with a fresh random shift on pixels."""
         if agent.pixels:
             obs = random_shift(obs)
         h = agent.encoder(obs)

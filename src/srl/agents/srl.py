@@ -64,17 +64,18 @@ class SRLObjective(Objective):
 
     def bisim_loss(self, z, perm, batch):
         """L_SRL = mean (d(z_i, z_j) - T^(T)(s_i, s_j))^2, gradient to z (both members) and theta only."""
-        target = weak_bisim_target(z.detach(), batch.window_action, perm, self.predict, self.margin_std,
-                                   self.gamma, self.mu_c, mode=self.target_mode,
-                                   valid_steps=batch.window_mask.sum(1))
+        elementwise = self.distance == "huber_elementwise"  # DBC's form: per-dimension W, shared margins
+        with torch.autocast(z.device.type, enabled=False):  # the small MLPs of the target stay in fp32
+            target = weak_bisim_target(z.detach(), batch.window_action.float(), perm, self.predict,
+                                       self.margin_std, self.gamma, self.mu_c, mode=self.target_mode,
+                                       valid_steps=batch.window_mask.sum(1), elementwise=elementwise)
         distance = latent_distance(z, z[perm], self.distance)
-        value = target.value if distance.dim() == 1 else target.value[:, None]  # element-wise: per dimension
-        loss = (distance - value).pow(2).mean()
+        loss = (distance - target.value).pow(2).mean()
         with torch.no_grad():
             l2 = latent_distance(z, z[perm], "l2")
-        return loss, {"srl_loss": loss.detach(), "latent_distance": l2.mean(), "bisim_target": target.value.detach().mean(),
-                      "bisim_margin": target.margin.mean(), "f_theta": target.f_theta.mean(),
-                      "latent_norm": z.detach().norm(dim=-1).mean()}
+        return loss, {"srl_loss": loss.detach(), "latent_distance": l2.mean(),
+                      "bisim_target": target.value.detach().mean(), "bisim_margin": target.margin.mean(),
+                      "f_theta": target.f_theta.mean(), "latent_norm": z.detach().norm(dim=-1).mean()}
 
     def model_loss(self, agent, frozen, batch):
         """L_psi on frozen latents: MSE (deterministic) or Gaussian NLL (probabilistic); never trains the encoder."""

@@ -44,13 +44,18 @@ def w2_diagonal_gaussian(mu_i, sigma_i, mu_j, sigma_j):
 
 
 class WeakTarget(NamedTuple):
-    value: torch.Tensor  # (B,) T^(T)(s_i, s_j); differentiable in theta only
+    value: torch.Tensor  # (B,) T^(T)(s_i, s_j), or (B, D) element-wise; differentiable in theta only
     margin: torch.Tensor  # (B,) the first margin sample eps_0 = mu_c + xi_0 f_theta(z_i, z_j), detached
     f_theta: torch.Tensor  # (B,) f_theta averaged over the steps that drew a margin, detached
 
 
+def w2_per_dimension(mu_i, sigma_i, mu_j, sigma_j):
+    """DBC's element-wise form of W2: sqrt((mu_i - mu_j)^2 + (sigma_i - sigma_j)^2) per latent dimension, (B, D)."""
+    return ((mu_i - mu_j).pow(2) + (sigma_i - sigma_j).pow(2)).sqrt()
+
+
 def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=None, mode="unrolled",
-                      valid_steps=None, generator=None):
+                      valid_steps=None, elementwise=False, generator=None):
     """The T-step weak-bisimulation target T^(T)(s_i, s_j), for pairs (i, perm[i]), with no gradient to z.
 
     ``z``: (B, D) frozen latents; ``actions``: (B, T, A) replay actions a_t .. a_{t+T-1};
@@ -65,6 +70,8 @@ def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=
     * ``consecutive`` (alternative B): eps_0 + sum_{k=1}^{T} gamma^k W_k;
     * ``mean_margin`` (alternative C): as ``unrolled`` with eps_k = mu_c for k >= 1.
 
+    ``elementwise`` (for DBC's element-wise distance) uses W2 per dimension, :func:`w2_per_dimension`, and
+    returns a (B, D) target whose margins are shared by every dimension (as DBC broadcasts its reward term).
     ``valid_steps`` (B,) counts the actions inside each sample's episode; a pair is unrolled for
     K_ij = min(valid_i, valid_j) <= T steps (T^(K_ij)), as n-step returns stop at an episode's end.
     The margin's noise term stays differentiable in theta (reparameterisation); latents and model are frozen.
@@ -81,7 +88,8 @@ def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=
         return mu_c + xi * f, f
 
     latent = z.detach()
-    running = torch.zeros(z.shape[0], device=z.device, dtype=z.dtype)
+    margins = torch.zeros(z.shape[0], device=z.device, dtype=z.dtype)  # discounted margins so far, per pair
+    distances = 0.0  # consecutive: discounted W_1 .. W_k so far
     after_step = []  # T^(k) for k = 1..T: what a pair whose episode ends after k steps gets
     noise_levels, first_margin = [], None
     for k in range(steps):
@@ -89,21 +97,25 @@ def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=
             eps_k, f = margin(latent, latent[perm])
             noise_levels.append(f)
         else:
-            eps_k = torch.full_like(running, mu_c)
+            eps_k = torch.full_like(margins, mu_c)
         if k == 0:
             first_margin = eps_k
+        if k == 0 or mode != "consecutive":
+            margins = margins + gamma**k * eps_k
         with torch.no_grad():
             mu, sigma = latent_model(latent, actions[:, k])
-            w = w2_diagonal_gaussian(mu, sigma, mu[perm], sigma[perm]).to(running.dtype)
+            w2 = w2_per_dimension if elementwise else w2_diagonal_gaussian
+            w = w2(mu, sigma, mu[perm], sigma[perm]).to(margins.dtype)
         latent = mu.detach()
+        shared = margins[:, None] if elementwise else margins  # one margin for every dimension
         if mode == "consecutive":
-            running = running + (eps_k if k == 0 else 0.0) + gamma ** (k + 1) * w
-            after_step.append(running)
+            distances = distances + gamma ** (k + 1) * w
+            after_step.append(shared + distances)
         else:
-            running = running + gamma**k * eps_k
-            after_step.append(running + gamma ** (k + 1) * w)
+            after_step.append(shared + gamma ** (k + 1) * w)
     target = after_step[-1]
     if valid_steps is not None:
         pair_steps = torch.minimum(valid_steps, valid_steps[perm]).clamp(1, steps).long()
-        target = torch.stack(after_step).gather(0, (pair_steps - 1)[None]).squeeze(0)
+        index = (pair_steps - 1).reshape(1, -1, *([1] * (target.dim() - 1))).expand(1, *target.shape)
+        target = torch.stack(after_step).gather(0, index).squeeze(0)
     return WeakTarget(target, first_margin.detach(), torch.stack(noise_levels).mean(0).detach())

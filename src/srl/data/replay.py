@@ -35,7 +35,7 @@ class Batch:
     # Present when sampled with window=T > 0 (multi-step objectives: SRL's T-step target, DBC's 1-step model).
     window_obs: Optional[torch.Tensor] = None  # (B, T', k*C, H, W): stacked observations 1..T' <= T steps later
     window_action: Optional[torch.Tensor] = None  # (B, T, A): actions a_t .. a_{t+T-1}
-    window_reward: Optional[torch.Tensor] = None  # (B, T): immediate rewards r_{t+1} .. r_{t+T}
+    window_reward: Optional[torch.Tensor] = None  # (B, T): immediate rewards r_t .. r_{t+T-1} of (s_{t+k}, a_{t+k})
     window_mask: Optional[torch.Tensor] = None  # (B, T): 1 where step j lies inside the episode
 
     def to(self, device, non_blocking=True):
