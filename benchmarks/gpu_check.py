@@ -6,7 +6,9 @@
    every sample is checked against the episodes it came from (frame stack, n-step return, discount).
 2. The DrQ-v2 update at batch 256 on 9x84x84, fp32 and bf16, on the GPU: ms per update, and the ratio to
    the same update on this machine's CPU measured in the same run.
-3. A 4000-frame training run on dmc/cartpole_balance pixels with device=cuda replay_device=same.
+3. The SRL and DBC updates on the GPU (fp32 and bf16), each as a ratio to the DrQ-v2 update just measured.
+4. A 4000-frame training run on dmc/cartpole_balance pixels with device=cuda replay_device=same, for
+   agent=drqv2 and agent=srl.
 """
 
 import os
@@ -43,14 +45,18 @@ def check_replay(device):
     print(f"replay on {device}: 256 samples match their episodes")
 
 
-def time_update(device, precision, repeats=10):
+def time_update(device, precision, repeats=10, agent_name="drqv2"):
     torch.manual_seed(0)
-    cfg = load_config([f"precision={precision}"])
+    cfg = load_config([f"agent={agent_name}", f"precision={precision}"])
     agent = make_agent(cfg, (9, 84, 84), torch.uint8, 6, device)
-    batch = Batch(obs=torch.randint(0, 256, (256, 9, 84, 84), dtype=torch.uint8, device=device),
-                  action=torch.rand(256, 6, device=device) * 2 - 1, reward=torch.rand(256, 1, device=device),
-                  discount=torch.full((256, 1), 0.97, device=device),
-                  next_obs=torch.randint(0, 256, (256, 9, 84, 84), dtype=torch.uint8, device=device))
+    frames = lambda *lead: torch.randint(0, 256, (*lead, 9, 84, 84), dtype=torch.uint8, device=device)  # noqa: E731
+    window = max(agent.window, 1)
+    batch = Batch(obs=frames(256), action=torch.rand(256, 6, device=device) * 2 - 1,
+                  reward=torch.rand(256, 1, device=device), discount=torch.full((256, 1), 0.97, device=device),
+                  next_obs=frames(256), window_obs=frames(256, 1),
+                  window_action=torch.rand(256, window, 6, device=device) * 2 - 1,
+                  window_reward=torch.rand(256, window, device=device), window_mask=torch.ones(256, window,
+                                                                                             device=device))
     agent.update(batch, 10**6)
     best = float("inf")
     for _ in range(repeats):
@@ -74,14 +80,19 @@ def main():
     for precision in ("fp32", "bf16"):
         on_gpu, on_cpu = time_update(gpu, precision), time_update(torch.device("cpu"), precision, repeats=2)
         print(f"update {precision}: {on_gpu:.1f} ms on cuda, {on_cpu:.0f} ms on cpu, cpu/gpu = {on_cpu / on_gpu:.1f}")
-    with tempfile.TemporaryDirectory() as runs_dir:
-        cfg = load_config(["task=dmc/cartpole_balance", "device=cuda", "replay_device=same", "num_train_frames=4000",
-                           "num_seed_frames=1000", "eval_every_frames=2000", "num_eval_episodes=1",
-                           f"runs_dir={runs_dir}", "fast_render=true"])
-        started = time.perf_counter()
-        run_dir = Trainer(cfg, quiet=True).run()
-        print(f"training run on cuda: {time.perf_counter() - started:.0f} s, "
-              f"{(run_dir / 'eval.csv').read_text().splitlines()[-1]}")
+        for name in ("srl", "dbc"):
+            objective = time_update(gpu, precision, agent_name=name)
+            print(f"  {name} update {precision}: {objective:.1f} ms on cuda, {objective / on_gpu:.2f} of drqv2"
+                  + (" (target <= 1.15)" if name == "srl" else ""))
+    for name in ("drqv2", "srl"):
+        with tempfile.TemporaryDirectory() as runs_dir:
+            cfg = load_config([f"agent={name}", "task=dmc/cartpole_balance", "device=cuda", "replay_device=same",
+                               "num_train_frames=4000", "num_seed_frames=1000", "eval_every_frames=2000",
+                               "num_eval_episodes=1", f"runs_dir={runs_dir}", "fast_render=true"])
+            started = time.perf_counter()
+            run_dir = Trainer(cfg, quiet=True).run()
+            print(f"{name} training run on cuda: {time.perf_counter() - started:.0f} s, "
+                  f"{(run_dir / 'eval.csv').read_text().splitlines()[-1]}")
     return 0
 
 
