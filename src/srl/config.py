@@ -72,9 +72,13 @@ class Config:
     frame_stack: int = 3
     action_repeat: int = 2
     image_size: int = 84
-    max_episode_frames: int = 0  # 0 keeps the suite's episode length (DMC: 1000 frames)
+    max_episode_frames: int = 0  # 0 keeps the suite's episode length (DMC: 1000 frames, gym: 200)
     fast_render: bool = False  # smaller shadow map, persistent camera: about 1.7x faster, pixels differ by ~0.05/255
     msaa: bool = True  # False turns multisampling off: faster again, pixels differ on edges by ~0.7/255
+    # The gym suite's sparse tasks (spec/algorithms.md 6.4, ambiguities 22-23); other suites refuse other values.
+    sparsity: float = 1.0  # s in (0, 1]: reward limits scaled by s in the training env (1 = the default task)
+    noise_dims: int = 1  # N_m: observations get (N_m - 1) x dim(S) fresh N(0, 1) dimensions (1 = none)
+    eval_sparse: bool = False  # False evaluates on the default task, as [KEM] does; True on the sparse one
     # --- training loop ---
     num_train_frames: int = 1_100_000
     num_seed_frames: int = 4000
@@ -189,7 +193,23 @@ def validate(cfg):
     if "/" in cfg.experiment or cfg.experiment in ("", ".", ".."):
         raise UserError(f"experiment={cfg.experiment!r} must be a plain name without '/'")
     parse_schedule(cfg.stddev_schedule)
+    _validate_gym(cfg)
     _validate_objectives(cfg)
+
+
+def _validate_gym(cfg):
+    if not 0.0 < cfg.sparsity <= 1.0:
+        raise UserError(f"sparsity={cfg.sparsity} must lie in (0, 1] (1 is the default, non-sparse task)")
+    if cfg.noise_dims < 1:
+        raise UserError(f"noise_dims={cfg.noise_dims} must be at least 1 (1 adds no distractor dimensions)")
+    if cfg.task_name.partition("/")[0] == "gym":
+        if cfg.save_video:
+            raise UserError("the gym suite has no renderer, so it cannot save videos: set save_video=false")
+        return
+    changed = [key for key, default in (("sparsity", 1.0), ("noise_dims", 1), ("eval_sparse", False))
+               if cfg[key] != default]
+    if changed:
+        raise UserError(f"{changed[0]}={cfg[changed[0]]} applies to the gym suite only: drop it for {cfg.task_name}")
 
 
 def _validate_objectives(cfg):

@@ -17,6 +17,9 @@ image_size: 84
 max_episode_frames: 0
 fast_render: false
 msaa: true
+sparsity: 1.0
+noise_dims: 1
+eval_sparse: false
 
 num_seed_frames: 4000
 eval_every_frames: 10000

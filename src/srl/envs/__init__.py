@@ -1,4 +1,4 @@
-"""Environment suites behind one factory: ``make_env(cfg, seed)``."""
+"""Environment suites behind one factory: ``make_env(cfg, seed, evaluation=False)``."""
 
 from srl.envs.base import FrameStack
 from srl.envs.gl import ensure_gl_backend
@@ -6,11 +6,16 @@ from srl.errors import UserError
 
 ensure_gl_backend()
 
-SUITES = {"dmc": ("srl.envs.dmc", "dmc", "pip install -e '.[dmc]'")}
+SUITES = {"dmc": ("srl.envs.dmc", "dmc", "pip install -e '.[dmc]'"),
+          "gym": ("srl.envs.gym_sparse", None, "pip install -e .")}
 
 
-def make_env(cfg, seed):
-    """Build the environment of ``cfg.task_name`` (``suite/name``) with the config's render settings."""
+def make_env(cfg, seed, evaluation=False):
+    """Build the environment of ``cfg.task_name`` (``suite/name``) with the config's render settings.
+
+    ``evaluation=True`` builds the evaluation env: for the gym suite it is the non-sparse task unless
+    ``cfg.eval_sparse`` (spec 6.4: [KEM] applies ``sparsity`` to the training env only).
+    """
     suite, _, name = cfg.task_name.partition("/")
     module = _import_suite(suite)
     if suite == "dmc":
@@ -22,6 +27,13 @@ def make_env(cfg, seed):
                                  fast_render=cfg.fast_render, msaa=cfg.msaa)
         except ValueError as error:
             raise UserError(str(error)) from None
+    if suite == "gym":
+        if not module.is_known(name):
+            raise UserError(f"the gym suite has no task {name!r}: choose one of {', '.join(module.TASKS)}")
+        sparsity = cfg.sparsity if not evaluation or cfg.eval_sparse else 1.0
+        return module.GymSparseEnv(name, seed, obs=cfg.obs, action_repeat=cfg.action_repeat,
+                                   max_episode_frames=cfg.max_episode_frames, sparsity=sparsity,
+                                   noise_dims=cfg.noise_dims)
     raise UserError(f"unknown suite {suite!r}: choose one of {', '.join(SUITES)}")
 
 

@@ -70,7 +70,7 @@ class Trainer:
         cfg = self.cfg
         seeding.seed_everything(cfg.seed)
         self.train_env = make_env(cfg, cfg.seed)
-        self.eval_env = make_env(cfg, cfg.seed + EVAL_SEED_OFFSET)
+        self.eval_env = make_env(cfg, cfg.seed + EVAL_SEED_OFFSET, evaluation=True)
         space = self.train_env.observation_space
         obs_dtype = torch.uint8 if space.dtype == np.uint8 else torch.float32
         obs_shape = (space.shape[0] * cfg.frame_stack, *space.shape[1:])

@@ -1,0 +1,16 @@
+# @package _global_
+# Kemertas & Aumentado-Armstrong (2021)'s SparsePendulum-v0 (spec/algorithms.md 6.4): reward 1 only while the
+# pole is within 0.1 deg of upright, on 3-d states [cos theta, sin theta, theta_dot].
+task_name: gym/sparse_pendulum
+obs: states  # the gym suite has no pixels
+frame_stack: 1  # the state is Markov; [KEM] stacks nothing
+action_repeat: 1  # spec 5.5
+sparsity: 0.1  # [KEM] scripts (tol = 1 deg x 0.1); the eval env uses tol = 1 deg unless eval_sparse=true (ambiguity 23)
+num_train_frames: 100000  # spec 6.4: 100k env steps (frames = steps at action_repeat 1)
+num_seed_frames: 1000  # spec 5.5: init_steps = 1000
+eval_every_frames: 1000  # spec 6.4: every 5 episodes of 200 steps
+num_eval_episodes: 10  # spec 6.4 (pendulum scripts)
+batch_size: 512  # spec 5.5 / 6.4
+replay_buffer_size: 50000  # spec 5.5 / 6.4
+# Not in [KEM], which trains SAC: DrQ-v2's noise decays over 20% of the run, near its 'medium' preset's 16%.
+stddev_schedule: 'linear(1.0,0.1,20000)'

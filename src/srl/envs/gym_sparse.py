@@ -1,0 +1,247 @@
+"""Kemertas & Aumentado-Armstrong (2021)'s sparse Gym tasks (spec/algorithms.md 6.4), behind DMCEnv's interface.
+
+Two ``gymnasium.Env`` tasks, float64 inside, with a ``sparsity`` factor ``s`` (1.0 is the default task):
+
+* :class:`ContinuousCartpole` (``ContinuousCartpole-v0``): reward 1 while the cart and pole stay within
+  ``s`` times the failure limits, and 1 on the step that fails, as gym's cart-pole does.
+* :class:`SparsePendulum` (``SparsePendulum-v0``): reward 1 while the pole is within ``1 deg x s`` of upright.
+
+:class:`DistractorNoise` appends fresh N(0, 1) dimensions to every observation. :class:`GymSparseEnv` is what
+``make_env`` returns: the 200-step time limit, the noise, actions in [-1, 1], action repeat, float32
+observations and the generators' state for resume.
+
+>>> env = GymSparseEnv("continuous_cartpole", seed=0, sparsity=0.01, noise_dims=2)
+>>> obs, _ = env.reset()
+>>> obs.shape, obs.dtype
+((8,), dtype('float32'))
+"""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.wrappers import TimeLimit
+
+from srl.errors import UserError
+
+MAX_EPISODE_STEPS = 200  # both tasks are registered with max_episode_steps=200 in [KEM] gym_utils/__init__.py
+
+
+class ContinuousCartpole(gym.Env):
+    """Cart-pole with a continuous force (Ian Danforth's port of Sutton's pole.c, as [KEM] ships it).
+
+    State ``[x, x_dot, theta, theta_dot]``, reset ``U(-0.05, 0.05)^4``. Action ``a`` in [-1, 1], force ``F = 30 a``.
+    With g = 9.8, m_c = 1.0, m_p = 0.1, l = 0.5 (half the pole), dt = 0.02, one explicit Euler step is::
+
+        tmp        = (F + m_p l theta_dot^2 sin(theta)) / (m_c + m_p)
+        theta_acc  = (g sin(theta) - cos(theta) tmp) / (l (4/3 - m_p cos(theta)^2 / (m_c + m_p)))
+        x_acc      = tmp - m_p l theta_acc cos(theta) / (m_c + m_p)
+        x'         = x + dt x_dot               theta'     = theta + dt theta_dot
+        x_dot'     = x_dot + dt x_acc           theta_dot' = theta_dot + dt theta_acc
+
+    Terminates when ``|x'| > 2.4`` or ``|theta'| > 12 deg``. Reward on the new state: 1 iff ``|x'| <= 2.4 s`` and
+    ``|theta'| <= 12 deg x s``, else 0; the terminating step gets 1 whatever ``s`` is, and steps taken after
+    termination get 0 (both inherited from gym's CartPole).
+    """
+
+    gravity, masscart, masspole, length, force_mag, tau = 9.8, 1.0, 0.1, 0.5, 30.0, 0.02
+    x_threshold = 2.4
+    theta_threshold = 12 * 2 * math.pi / 360
+
+    def __init__(self, sparsity=1.0):
+        self.sparsity = float(sparsity)
+        self.x_threshold_reward = sparsity * self.x_threshold
+        self.theta_threshold_reward = sparsity * self.theta_threshold
+        high = np.array([2 * self.x_threshold, np.inf, 2 * self.theta_threshold, np.inf])
+        self.observation_space = gym.spaces.Box(-high, high, dtype=np.float64)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float64)
+        self.state = None
+        self._terminated = False
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.state = self.np_random.uniform(low=-0.05, high=0.05, size=(4,))
+        self._terminated = False
+        return self.state.copy(), {}
+
+    def step(self, action):
+        # [KEM] asserts a in [-1, 1]; clipping instead keeps a rounding error in a caller's scaling from crashing.
+        force = self.force_mag * float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
+        x, x_dot, theta, theta_dot = (float(v) for v in self.state)
+        total_mass = self.masscart + self.masspole
+        polemass_length = self.masspole * self.length
+        cos, sin = math.cos(theta), math.sin(theta)
+        tmp = (force + polemass_length * theta_dot ** 2 * sin) / total_mass
+        theta_acc = (self.gravity * sin - cos * tmp) / (
+            self.length * (4.0 / 3.0 - self.masspole * cos ** 2 / total_mass))
+        x_acc = tmp - polemass_length * theta_acc * cos / total_mass
+        x, x_dot = x + self.tau * x_dot, x_dot + self.tau * x_acc
+        theta, theta_dot = theta + self.tau * theta_dot, theta_dot + self.tau * theta_acc
+        self.state = np.array([x, x_dot, theta, theta_dot])
+
+        terminated = abs(x) > self.x_threshold or abs(theta) > self.theta_threshold
+        if self._terminated:
+            reward = 0.0
+        elif terminated:
+            reward = 1.0  # gym's "pole just fell" step, kept by [KEM] even when the reward is sparse
+        else:
+            reward = float(abs(x) <= self.x_threshold_reward and abs(theta) <= self.theta_threshold_reward)
+        self._terminated = self._terminated or terminated
+        return self.state.copy(), reward, bool(terminated), False, {}
+
+
+def angle_normalize(theta):
+    """The angle in [-pi, pi): ``((theta + pi) mod 2 pi) - pi``."""
+    return ((theta + np.pi) % (2 * np.pi)) - np.pi
+
+
+class SparsePendulum(gym.Env):
+    """Gym's Pendulum-v0 with a binary reward ([KEM] gym_utils/sparse_pendulum.py); never terminates.
+
+    State ``(theta, theta_dot)``, reset ``theta ~ U(-pi, pi)``, ``theta_dot ~ U(-1, 1)``; observation
+    ``[cos theta, sin theta, theta_dot]``. Torque ``u`` clipped to [-2, 2]. With g = 10, m = 1, l = 1, dt = 0.05::
+
+        theta_dot' = theta_dot + (-(3 g / 2 l) sin(theta + pi) + 3 u / (m l^2)) dt
+        theta'     = theta + theta_dot' dt
+        theta_dot' = clip(theta_dot', -8, 8)
+
+    Reward on the angle before the step: 1 iff ``|normalize(theta)| < tol`` with ``tol = 1 deg x s``, else 0.
+    """
+
+    g, m, l, dt, max_speed, max_torque = 10.0, 1.0, 1.0, 0.05, 8.0, 2.0
+    tolerance_deg = 1.0
+
+    def __init__(self, sparsity=1.0):
+        self.sparsity = float(sparsity)
+        self.tolerance = np.radians(self.tolerance_deg * sparsity)
+        high = np.array([1.0, 1.0, self.max_speed])
+        self.observation_space = gym.spaces.Box(-high, high, dtype=np.float64)
+        self.action_space = gym.spaces.Box(-self.max_torque, self.max_torque, (1,), np.float64)
+        self.state = None
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        high = np.array([np.pi, 1.0])
+        self.state = self.np_random.uniform(low=-high, high=high)
+        return self._observe(), {}
+
+    def step(self, action):
+        theta, theta_dot = (float(v) for v in self.state)
+        u = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -self.max_torque, self.max_torque))
+        reward = float(-self.tolerance < angle_normalize(theta) < self.tolerance)
+        theta_dot = theta_dot + (-3 * self.g / (2 * self.l) * math.sin(theta + math.pi)
+                                 + 3.0 / (self.m * self.l ** 2) * u) * self.dt
+        theta = theta + theta_dot * self.dt  # the unclipped new velocity moves the angle, as in gym 0.x
+        theta_dot = min(max(theta_dot, -self.max_speed), self.max_speed)
+        self.state = np.array([theta, theta_dot])
+        return self._observe(), reward, False, False, {}
+
+    def _observe(self):
+        theta, theta_dot = self.state
+        return np.array([math.cos(theta), math.sin(theta), theta_dot])
+
+
+class DistractorNoise(gym.ObservationWrapper):
+    """[KEM]'s ``NoisyObservationWrapper``: ``obs -> concat(obs, xi)``, ``xi ~ N(0, I)`` of size ``(N_m - 1) dim(S)``.
+
+    ``xi`` is drawn afresh at every reset and step from this wrapper's own generator, so the task's initial
+    states under a seed do not depend on ``N_m``. ``N_m = 1`` adds nothing ([KEM]'s scripts omit the wrapper).
+    """
+
+    def __init__(self, env, noise_dims, seed=None):
+        super().__init__(env)
+        if noise_dims < 1:
+            raise ValueError(f"noise_dims={noise_dims} must be at least 1")
+        size = env.observation_space.shape[0]
+        self.num_noise = (noise_dims - 1) * size
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size + self.num_noise,), np.float64)
+        self.seed(seed)
+
+    def seed(self, seed):
+        # A child of the seed, so the noise is not the same stream as the task's own np.random.default_rng(seed).
+        self.noise_rng = np.random.default_rng(None if seed is None else np.random.SeedSequence(seed, spawn_key=(1,)))
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            self.seed(seed)
+        return super().reset(seed=seed, options=options)
+
+    def observation(self, observation):
+        return np.concatenate([observation, self.noise_rng.standard_normal(self.num_noise)])
+
+
+TASKS = {"continuous_cartpole": ContinuousCartpole, "sparse_pendulum": SparsePendulum}
+
+
+def is_known(name):
+    return name in TASKS
+
+
+class GymSparseEnv(gym.Env):
+    """A sparse Gym task as the trainer sees it (the interface of :class:`srl.envs.dmc.DMCEnv`, states only).
+
+    Actions in [-1, 1] are mapped linearly onto the task's range (cartpole [-1, 1], pendulum torque [-2, 2]).
+    One step repeats the action ``action_repeat`` times, sums the rewards and stops early when the task
+    terminates or reaches its 200-step limit. The time limit and ``max_episode_frames`` (which can only
+    shorten it) are reported as ``truncated``; the cartpole's failure as ``terminated``.
+    """
+
+    def __init__(self, name, seed, obs="states", action_repeat=1, max_episode_frames=0, sparsity=1.0, noise_dims=1):
+        if obs != "states":
+            raise UserError(f"the gym suite has state observations only, so obs={obs} cannot be used: set obs=states")
+        self.task = TASKS[name](sparsity=sparsity)
+        self._env = TimeLimit(self.task, MAX_EPISODE_STEPS)
+        self._noise = None
+        if noise_dims > 1:
+            self._noise = self._env = DistractorNoise(self._env, noise_dims)
+        self.sparsity = self.task.sparsity
+        self._action_repeat = action_repeat
+        self._max_steps = max_episode_frames // action_repeat if max_episode_frames else None
+        self._steps = 0
+        self._action_low = self.task.action_space.low
+        self._action_high = self.task.action_space.high
+        self.action_space = gym.spaces.Box(-1.0, 1.0, self.task.action_space.shape, np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, self._env.observation_space.shape, np.float32)
+        self._seed(seed)
+
+    # --- gymnasium API ---
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            self._seed(seed)
+        self._steps = 0
+        obs, _ = self._env.reset()
+        return obs.astype(np.float32), {}
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float64)
+        scaled = self._action_low + (action + 1.0) * 0.5 * (self._action_high - self._action_low)
+        reward = 0.0
+        for _ in range(self._action_repeat):
+            obs, step_reward, terminated, truncated, _ = self._env.step(scaled)
+            reward += step_reward
+            if terminated or truncated:
+                break
+        self._steps += 1
+        if self._max_steps is not None and self._steps >= self._max_steps:
+            truncated = True
+        truncated = truncated and not terminated  # a failure on the last allowed step is still a failure
+        return obs.astype(np.float32), float(reward), bool(terminated), bool(truncated), {}
+
+    # --- reproducible resume ---
+    def get_rng_state(self):
+        return {"task": self.task.np_random.bit_generator.state,
+                "noise": None if self._noise is None else self._noise.noise_rng.bit_generator.state}
+
+    def set_rng_state(self, state):
+        self.task.np_random.bit_generator.state = state["task"]
+        if self._noise is not None:
+            self._noise.noise_rng.bit_generator.state = state["noise"]
+
+    # --- internals ---
+    def _seed(self, seed):
+        # Set the generators without a reset: a reset here would spend the first initial state, and a
+        # seed held back for the first reset would undo a set_rng_state made before it.
+        self.task.np_random, _ = seeding.np_random(seed)
+        if self._noise is not None:
+            self._noise.seed(seed)
