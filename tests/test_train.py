@@ -200,3 +200,17 @@ def test_an_srl_run_extended_from_its_checkpoint_equals_one_run_straight_through
             assert torch.equal(flat_a[key], flat_b[key]) or (flat_a[key].isnan().all() and flat_b[key].isnan().all()), \
                 f"{part}.{key} differs"
     assert without_timing(rows(straight / "train.csv")) == without_timing(rows(extended / "train.csv"))
+
+
+def test_a_run_from_an_older_version_resumes_and_nested_keys_are_compared(tiny):
+    overrides = tiny + ["agent=srl", "obs=states"]
+    run_dir = Trainer(load_config(overrides + ["num_train_frames=200"]), quiet=True).run()
+    saved = OmegaConf.load(run_dir / "config.yaml")
+    del saved["eval_sparse"]  # keys a later version added, at their defaults
+    del saved["dbc"]
+    OmegaConf.save(saved, run_dir / "config.yaml")
+    changed = srl(overrides + ["num_train_frames=200", "srl.T=3"])
+    assert changed.returncode == 2 and "srl.T: 2 -> 3" in changed.stderr
+    extended = srl(overrides + ["num_train_frames=400"])
+    assert extended.returncode == 0, extended.stderr
+    assert checkpoint.load(run_dir / "checkpoint.pt")["counters"]["step"] == 200

@@ -17,6 +17,7 @@ from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from srl.agents import make_agent
+from srl.config import Config
 from srl.data.replay import ReplayBuffer
 from srl.envs import FrameStack, make_env
 from srl.errors import NonFiniteLoss, UserError
@@ -28,6 +29,17 @@ EVAL_SEED_OFFSET = 10_000  # evaluation episodes start from other initial states
 # Keys that may change between a run and its resumption without making it another run.
 RESUMABLE_KEYS = {"num_train_frames", "device", "replay_device", "save_video", "use_tb", "save_checkpoint",
                   "checkpoint_every_frames", "runs_dir", "num_eval_episodes", "eval_every_frames"}
+
+
+def _flat(tree, prefix=""):
+    """{"srl": {"T": 2}} -> {"srl.T": 2}"""
+    flat = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(_flat(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
 
 
 def run_directory(cfg):
@@ -57,9 +69,12 @@ class Trainer:
         config_path = self.run_dir / "config.yaml"
         resolved = OmegaConf.to_container(self.cfg, resolve=True)
         if config_path.exists():
-            previous = OmegaConf.to_container(OmegaConf.load(config_path), resolve=True)
-            changed = [k for k in sorted(set(previous) | set(resolved))
-                       if k not in RESUMABLE_KEYS and previous.get(k) != resolved.get(k)]
+            previous = _flat(OmegaConf.to_container(OmegaConf.load(config_path), resolve=True))
+            resolved = _flat(resolved)
+            # A key the run's config lacks was added by a later version of srl: the run had its default.
+            defaults = _flat(OmegaConf.to_container(OmegaConf.structured(Config)))
+            changed = [k for k in sorted(set(previous) | set(resolved)) if k.split(".")[0] not in RESUMABLE_KEYS
+                       and previous.get(k, defaults.get(k)) != resolved.get(k)]
             if changed:
                 key = changed[0]
                 raise UserError(f"{self.run_dir} already holds a run with other settings ({key}: "
