@@ -1,0 +1,62 @@
+"""An environment in its own process behaves as the same environment in this one."""
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from srl.envs.dmc import DMCEnv
+from srl.envs.process import ProcessEnv
+from srl.errors import UserError
+
+KWARGS = dict(name="cartpole_balance", seed=3, fast_render=True, msaa=False)
+
+
+def test_a_remote_env_matches_the_local_one_step_for_step_and_after_an_rng_restore():
+    remote, local = ProcessEnv("srl.envs.dmc", "DMCEnv", **KWARGS), DMCEnv(**KWARGS)
+    try:
+        assert remote.observation_space == local.observation_space and remote.action_space == local.action_space
+        rng = np.random.default_rng(0)
+        for episode in range(2):
+            if episode == 1:
+                state = local.get_rng_state()
+                remote.set_rng_state(remote.get_rng_state())  # the round trip through the pipe keeps it usable
+                local.set_rng_state(state)
+            assert np.array_equal(remote.reset()[0], local.reset()[0])
+            for _ in range(5):
+                action = rng.uniform(-1, 1, 1).astype(np.float32)
+                (a, r, te, tr, _), (b, s, te2, tr2, _) = remote.step(action), local.step(action)
+                assert np.array_equal(a, b) and r == s and (te, tr) == (te2, tr2)
+        assert np.array_equal(remote.render(64), local.render(64))
+    finally:
+        remote.close()
+        local.close()
+
+
+def test_errors_come_back_as_themselves_and_the_env_keeps_working():
+    remote = ProcessEnv("srl.envs.dmc", "DMCEnv", **KWARGS)
+    try:
+        remote.reset()
+        with pytest.raises(ValueError, match="broadcast"):
+            remote.step(np.zeros(5, np.float32))
+        assert remote.step(np.zeros(1, np.float32))[0].shape == (3, 84, 84)
+    finally:
+        remote.close()
+    remote.close()  # twice is fine
+    with pytest.raises(RuntimeError, match="closed"):
+        remote.reset()
+
+
+def test_a_failing_constructor_is_reported_in_the_parent():
+    with pytest.raises(AttributeError):
+        ProcessEnv("srl.envs.dmc", "NoSuchEnv", **KWARGS)
+
+
+def test_a_dead_child_is_one_sentence():
+    remote = ProcessEnv("srl.envs.dmc", "DMCEnv", **KWARGS)
+    os.kill(remote._process.pid, signal.SIGKILL)
+    with pytest.raises(UserError, match=r"died \(exit code -9\).*relaunch") as info:
+        remote.reset()
+    assert "\n" not in str(info.value)
+    remote.close()
