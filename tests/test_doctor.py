@@ -6,7 +6,8 @@ def test_doctor_renders_dmc_and_names_the_backend():
     result = subprocess.run([sys.executable, "-m", "srl.cli", "doctor"], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "MUJOCO_GL=egl" in result.stdout
-    assert "dmc: rendered a 3x84x84 uint8 frame" in result.stdout
+    for suite in ("dmc", "metaworld", "adroit"):
+        assert f"{suite}: rendered a 3x84x84 uint8 frame" in result.stdout, suite
     assert "mujoco" in result.stdout and "3.3.0" in result.stdout
 
 

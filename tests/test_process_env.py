@@ -60,3 +60,40 @@ def test_a_dead_child_is_one_sentence():
         remote.reset()
     assert "\n" not in str(info.value)
     remote.close()
+
+
+def _episode(env, actions):
+    frames = [env.reset()[0]]
+    frames += [env.step(action)[0] for action in actions]
+    return frames
+
+
+def test_train_and_eval_envs_of_two_suites_rendering_alternately_match_each_alone():
+    """The pitfall of spec/envs.md 5: gymnasium-MuJoCo envs in one process draw into each other's contexts."""
+    from srl.config import load_config
+    from srl.envs import make_env
+
+    pen = load_config(["task=adroit/pen", "fast_render=true", "msaa=false"])
+    hammer = load_config(["task=adroit/hammer"])  # other render settings: a wrong context shows
+    pick_place = load_config(["task=metaworld/pick-place", "fast_render=true", "msaa=false"])
+    dmc = load_config(["task=dmc/cartpole_balance", "fast_render=true", "msaa=false"])
+    specs = [(pen, 1, False), (pen, 2, True), (hammer, 1, False), (pick_place, 1, False), (pick_place, 2, True),
+             (dmc, 1, False)]
+    rng = np.random.default_rng(0)
+    envs = [make_env(cfg, seed, evaluation=evaluation) for cfg, seed, evaluation in specs]
+    try:
+        actions = [[rng.uniform(-1, 1, env.action_space.shape).astype(np.float32) for _ in range(4)] for env in envs]
+        together = [[env.reset()[0]] for env in envs]
+        for step in range(4):  # interleaved: every env renders between two renders of any other
+            for index, env in enumerate(envs):
+                together[index].append(env.step(actions[index][step])[0])
+    finally:
+        for env in envs:
+            env.close()
+    for (cfg, seed, evaluation), acts, frames in zip(specs, actions, together):
+        alone = make_env(cfg, seed, evaluation=evaluation)
+        try:
+            for a, b in zip(_episode(alone, acts), frames):
+                assert np.array_equal(a, b), f"{cfg.task_name} seed {seed}: pixels differ from the env alone"
+        finally:
+            alone.close()

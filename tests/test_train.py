@@ -214,3 +214,25 @@ def test_a_run_from_an_older_version_resumes_and_nested_keys_are_compared(tiny):
     extended = srl(overrides + ["num_train_frames=400"])
     assert extended.returncode == 0, extended.stderr
     assert checkpoint.load(run_dir / "checkpoint.pt")["counters"]["step"] == 200
+
+
+@pytest.mark.parametrize("task,column", [("metaworld/pick-place", "success_rate"), ("adroit/pen", "goal_held_rate")])
+def test_srl_trains_on_the_robotics_suites_and_logs_success(tiny, task, column):
+    overrides = [o for o in tiny if not o.startswith("task=")] + [f"task={task}", "agent=srl",
+                                                                  "num_train_frames=400"]
+    run_dir = Trainer(load_config(overrides), quiet=True).run()
+    evals = rows(run_dir / "eval.csv")
+    assert [int(r["frame"]) for r in evals] == [0, 200, 400]
+    assert all(float(r["success_rate"]) in (0.0, 1.0) and column in r for r in evals)  # one episode each
+    assert float(rows(run_dir / "train.csv")[-1]["srl_loss"]) >= 0
+
+
+def test_robotics_keys_are_refused_elsewhere_with_one_sentence():
+    from srl.errors import UserError
+
+    with pytest.raises(UserError, match="reward=sparse applies to the metaworld and adroit suites only"):
+        load_config(["task=dmc/walker_walk", "reward=sparse"])
+    with pytest.raises(UserError, match="dense_raw .* adroit tasks only"):
+        load_config(["task=metaworld/pick-place", "reward=dense_raw"])
+    with pytest.raises(UserError, match="reward=shaped is not one of"):
+        load_config(["task=adroit/pen", "reward=shaped"])

@@ -79,6 +79,11 @@ class Config:
     sparsity: float = 1.0  # s in (0, 1]: reward limits scaled by s in the training env (1 = the default task)
     noise_dims: int = 1  # N_m: observations get (N_m - 1) x dim(S) fresh N(0, 1) dimensions (1 = none)
     eval_sparse: bool = False  # False evaluates on the default task, as [KEM] does; True on the sparse one
+    # MetaWorld and Adroit: the camera ("" = the suite's: corner2, vil_camera) and the reward: dense (MetaWorld's
+    # shaped v2 reward; Adroit's, with the 1.4.2 sign error of hammer/door/relocate corrected), sparse (MetaWorld:
+    # the success flag; Adroit: the Sparse-v1 tasks, +10 on success else -0.1) or dense_raw (Adroit as shipped).
+    camera: str = ""
+    reward: str = "dense"
     # --- training loop ---
     num_train_frames: int = 1_100_000
     num_seed_frames: int = 4000
@@ -194,6 +199,7 @@ def validate(cfg):
         raise UserError(f"experiment={cfg.experiment!r} must be a plain name without '/'")
     parse_schedule(cfg.stddev_schedule)
     _validate_gym(cfg)
+    _validate_robotics(cfg)
     _validate_objectives(cfg)
 
 
@@ -210,6 +216,19 @@ def _validate_gym(cfg):
                if cfg[key] != default]
     if changed:
         raise UserError(f"{changed[0]}={cfg[changed[0]]} applies to the gym suite only: drop it for {cfg.task_name}")
+
+
+def _validate_robotics(cfg):
+    suite = cfg.task_name.partition("/")[0]
+    if cfg.reward not in ("dense", "sparse", "dense_raw"):
+        raise UserError(f"reward={cfg.reward} is not one of dense, sparse, dense_raw")
+    if suite not in ("metaworld", "adroit"):
+        for key, default in (("camera", ""), ("reward", "dense")):
+            if cfg[key] != default:
+                raise UserError(f"{key}={cfg[key]} applies to the metaworld and adroit suites only: drop it for "
+                                f"{cfg.task_name}")
+    if cfg.reward == "dense_raw" and suite != "adroit":
+        raise UserError("reward=dense_raw (the reward as gymnasium-robotics ships it) exists for adroit tasks only")
 
 
 def _validate_objectives(cfg):

@@ -11,6 +11,8 @@ from srl.train.runinfo import package_versions
 SUITE_PROBES = {
     # suite: (module to import, what to install, how to render one frame)
     "dmc": ("dm_control", "pip install -e '.[dmc]'", "_render_dmc"),
+    "metaworld": ("metaworld", "pip install -e '.[metaworld]'", "_render_metaworld"),
+    "adroit": ("gymnasium_robotics", "pip install -e '.[adroit]'", "_render_adroit"),
 }
 
 
@@ -21,6 +23,26 @@ def _render_dmc():
     frame, _ = env.reset()
     env.close()
     return frame
+
+
+def _render_in_process(task):
+    """The suite as training builds it: in a process of its own (srl/envs/process.py)."""
+    from srl.config import load_config
+    from srl.envs import make_env
+
+    env = make_env(load_config([f"task={task}"]), seed=0)
+    try:
+        return env.reset()[0]
+    finally:
+        env.close()
+
+
+def _render_metaworld():
+    return _render_in_process("metaworld/pick-place")
+
+
+def _render_adroit():
+    return _render_in_process("adroit/pen")
 
 
 def doctor():
@@ -53,6 +75,7 @@ def doctor():
         print(f"{suite}: rendered a {'x'.join(map(str, frame.shape))} {frame.dtype} frame in "
               f"{time.perf_counter() - started:.2f} s" + ("" if ok else " but it looks blank"))
         failures += not ok
+    print("gym: continuous_cartpole and sparse_pendulum need no renderer (state observations)")
     renderer = os.environ.get("MUJOCO_GL")
     print(f"GL backend in use: {renderer}")
     return 1 if failures else 0

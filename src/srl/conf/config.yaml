@@ -20,6 +20,8 @@ msaa: true
 sparsity: 1.0
 noise_dims: 1
 eval_sparse: false
+camera: ''
+reward: dense
 
 num_seed_frames: 4000
 eval_every_frames: 10000

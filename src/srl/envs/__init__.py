@@ -2,12 +2,17 @@
 
 from srl.envs.base import FrameStack
 from srl.envs.gl import ensure_gl_backend
+from srl.envs.process import ProcessEnv
 from srl.errors import UserError
 
 ensure_gl_backend()
 
 SUITES = {"dmc": ("srl.envs.dmc", "dmc", "pip install -e '.[dmc]'"),
-          "gym": ("srl.envs.gym_sparse", None, "pip install -e .")}
+          "gym": ("srl.envs.gym_sparse", None, "pip install -e ."),
+          "metaworld": ("srl.envs.metaworld", "metaworld", "pip install -e '.[metaworld]'"),
+          "adroit": ("srl.envs.adroit", "adroit", "pip install -e '.[adroit]'")}
+# gymnasium-MuJoCo suites: each environment renders in a process of its own (srl/envs/process.py).
+_PROCESS_SUITES = {"metaworld": ("MetaWorldEnv", "corner2"), "adroit": ("AdroitEnv", "vil_camera")}
 
 
 def make_env(cfg, seed, evaluation=False):
@@ -34,6 +39,18 @@ def make_env(cfg, seed, evaluation=False):
         return module.GymSparseEnv(name, seed, obs=cfg.obs, action_repeat=cfg.action_repeat,
                                    max_episode_frames=cfg.max_episode_frames, sparsity=sparsity,
                                    noise_dims=cfg.noise_dims)
+    if suite in _PROCESS_SUITES:
+        if not module.is_known(name):
+            raise UserError(f"the {suite} suite has no task {name!r}: choose one of {', '.join(module.TASKS)}, "
+                            "or see the README for every name")
+        class_name, camera = _PROCESS_SUITES[suite]
+        try:
+            return ProcessEnv(module.__name__, class_name, name=name, seed=seed, obs=cfg.obs,
+                              action_repeat=cfg.action_repeat, image_size=cfg.image_size,
+                              max_episode_frames=cfg.max_episode_frames, fast_render=cfg.fast_render,
+                              msaa=cfg.msaa, camera=cfg.camera or camera, reward=cfg.reward)
+        except ValueError as error:
+            raise UserError(str(error)) from None
     raise UserError(f"unknown suite {suite!r}: choose one of {', '.join(SUITES)}")
 
 

@@ -215,6 +215,7 @@ class Trainer:
     def _evaluate(self):
         cfg, env = self.cfg, self.eval_env
         rewards, lengths, frames = [], [], []
+        successes = {}  # per episode: "success" (succeeded at any step), "goal_held" (the env's own criterion)
         started = time.perf_counter()
         for index in range(cfg.num_eval_episodes):
             obs, _ = env.reset()
@@ -223,22 +224,27 @@ class Trainer:
             record = cfg.save_video and index == 0
             if record:
                 frames.append(env.render(256))
-            total, steps, done = 0.0, 0, False
+            total, steps, done, info, succeeded = 0.0, 0, False, {}, False
             while not done:
                 action = self.agent.act(stacked, self.step, eval_mode=True)
-                obs, reward, terminated, truncated, _ = env.step(action)
+                obs, reward, terminated, truncated, info = env.step(action)
                 stacked = stack.push(obs)
                 total += reward
                 steps += 1
+                succeeded = succeeded or bool(info.get("success", False))
                 done = terminated or truncated
                 if record:
                     frames.append(env.render(256))
             rewards.append(total)
             lengths.append(steps * self.action_repeat)
+            for key, value in (("success", succeeded), ("goal_held", info.get("goal_held"))):
+                if key in info:
+                    successes.setdefault(key, []).append(float(bool(value)))
         if cfg.num_eval_episodes:
             row = {"frame": self.frame, "step": self.step, "update": self.agent.num_updates,
                    "episode": self.episode, "episode_reward": float(np.mean(rewards)),
                    "episode_length": float(np.mean(lengths)),
+                   **{f"{key}_rate": float(np.mean(values)) for key, values in successes.items()},
                    "fps": sum(lengths) / max(time.perf_counter() - started, 1e-9), "total_time": self._total_time()}
             self.logger.log("eval", row)
             self._bar.set_postfix(eval_R=f"{row['episode_reward']:.1f}", refresh=False)
