@@ -1,11 +1,14 @@
-"""Benchmark DMC walker_walk from pixels: agent steps per second with the three rendering settings.
+"""Benchmark a pixel suite: agent steps per second with the three rendering settings.
 
-    python benchmarks/bench_env.py [--steps 200] [--repeats 5]
+    python benchmarks/bench_env.py [--task dmc/walker_walk] [--steps 200] [--repeats 5]
+    python benchmarks/bench_env.py --task metaworld/pick-place --steps 60 --repeats 3
+    python benchmarks/bench_env.py --task adroit/pen --steps 60 --repeats 3
 
-``srl.envs.dmc.DMCEnv("walker_walk", seed=0)`` (action repeat 2, 84x84 pixels) with default rendering,
-``fast_render=True``, and ``fast_render=True, msaa=False``, random actions. The three envs live in one
-process and run in alternation, ``--steps`` agent steps per round; the best round of each is kept, so a
-busy neighbour moves all three alike. Resets happen outside the timed rounds.
+The env is built as training builds it, ``srl.envs.make_env`` (action repeat 2, 84x84 pixels; MetaWorld
+and Adroit in a process of their own), with default rendering, ``fast_render=true``, and
+``fast_render=true msaa=false``, random actions. The three envs run in alternation, ``--steps`` agent steps
+per round; the best round of each is kept, so a busy neighbour moves all three alike. Resets happen
+outside the timed rounds.
 """
 
 import os
@@ -17,12 +20,13 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from srl.envs.dmc import DMCEnv  # noqa: E402
+from srl.config import load_config  # noqa: E402
+from srl.envs import make_env  # noqa: E402
 
 SETTINGS = {
-    "default": {},
-    "fast_render": {"fast_render": True},
-    "fast_render, msaa=False": {"fast_render": True, "msaa": False},
+    "default": [],
+    "fast_render": ["fast_render=true"],
+    "fast_render, msaa=False": ["fast_render=true", "msaa=false"],
 }
 
 
@@ -43,11 +47,12 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=200, help="agent steps per timed round")
     parser.add_argument("--repeats", type=int, default=5, help="timed rounds per setting; the best is kept")
-    parser.add_argument("--task", default="walker_walk")
+    parser.add_argument("--task", default="dmc/walker_walk", help="suite/name; a bare name is a dmc task")
     args = parser.parse_args()
+    task = args.task if "/" in args.task else f"dmc/{args.task}"
 
-    envs = {name: DMCEnv(args.task, seed=0, action_repeat=2, image_size=84, **kwargs)
-            for name, kwargs in SETTINGS.items()}
+    envs = {name: make_env(load_config([f"task={task}", "action_repeat=2", "image_size=84", *overrides]), seed=0)
+            for name, overrides in SETTINGS.items()}
     rngs = {name: np.random.default_rng(0) for name in envs}
     for name, env in envs.items():
         obs, _ = env.reset()
@@ -62,7 +67,7 @@ def main():
 
     import mujoco
 
-    print(f"{args.task}, action repeat 2, 84x84, MUJOCO_GL={os.environ.get('MUJOCO_GL')}, mujoco "
+    print(f"{task}, action repeat 2, 84x84, MUJOCO_GL={os.environ.get('MUJOCO_GL')}, mujoco "
           f"{mujoco.__version__}, best of {args.repeats} rounds of {args.steps} steps")
     print(f"{'rendering':<28}{'steps/s':>10}{'frames/s':>10}{'/ default':>11}")
     for name in envs:
