@@ -71,8 +71,11 @@ class SRLObjective(Objective):
                                        valid_steps=batch.window_mask.sum(1), elementwise=elementwise)
         distance = latent_distance(z, z[perm], self.distance)
         loss = (distance - target.value).pow(2).mean()
-        with torch.no_grad():
-            l2 = latent_distance(z, z[perm], "l2")
+        if self.distance == "l2":  # the default: the logged distance is the loss's own
+            l2 = distance.detach()
+        else:
+            with torch.no_grad():
+                l2 = latent_distance(z, z[perm], "l2")
         return loss, {"srl_loss": loss.detach(), "latent_distance": l2.mean(),
                       "bisim_target": target.value.detach().mean(), "bisim_margin": target.margin.mean(),
                       "f_theta": target.f_theta.mean(), "latent_norm": z.detach().norm(dim=-1).mean()}
