@@ -23,33 +23,32 @@ SETTING = ["obs=states", "frame_stack=1", "hidden_dim=256", "eval_every_frames=1
            "stddev_schedule=linear(1.0,0.1,25000)"]
 
 
-def run(agent, seed, args):
-    overrides = [f"agent={agent}", f"task={args.task}", f"seed={seed}", f"num_train_frames={args.frames}",
-                 f"runs_dir={args.runs_dir}", "experiment=objective_learning", *SETTING, *args.extra]
+def run(agent, seed, task, frames, runs_dir, experiment, setting, quiet=False):
+    """One ``srl train`` run in a child process with one thread; returns its eval curve and rewarded frames."""
+    overrides = [f"agent={agent}", f"task={task}", f"seed={seed}", f"num_train_frames={frames}",
+                 f"runs_dir={runs_dir}", f"experiment={experiment}", *setting]
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     started = time.perf_counter()
     result = subprocess.run([sys.executable, "-m", "srl.cli", "train", *overrides, "--quiet"], env=env,
                             capture_output=True, text=True)
     if result.returncode != 0:
         raise RuntimeError(f"{agent} seed {seed} failed: {result.stderr.strip().splitlines()[-1:]}")
-    run_dir = Path(args.runs_dir) / "objective_learning" / args.task / agent / f"seed{seed}"
+    run_dir = Path(runs_dir) / experiment / task / agent / f"seed{seed}"
     with open(run_dir / "eval.csv", newline="") as f:
         curve = [(int(r["frame"]), float(r["episode_reward"])) for r in csv.DictReader(f)]
     with open(run_dir / "train.csv", newline="") as f:
         rewarded = [int(r["frame"]) for r in csv.DictReader(f) if float(r["episode_reward"]) > 0]
-    print(f"{agent} seed {seed}: " + "  ".join(f"{frame // 1000}k:{ret:.0f}" for frame, ret in curve)
-          + f"   ({time.perf_counter() - started:.0f} s)", flush=True)
+    if not quiet:
+        print(f"{experiment} {task} {agent} seed {seed}: "
+              + "  ".join(f"{frame // 1000}k:{ret:.0f}" for frame, ret in curve)
+              + f"   ({time.perf_counter() - started:.0f} s)", flush=True)
     return curve, rewarded
 
 
-def plot(results, agents, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_curves(ax, results, agents):
+    """Mean (bold) and per-seed (faint) evaluation curves of ``results[(agent, seed)]`` on one axis."""
     import numpy as np
 
-    fig, ax = plt.subplots(figsize=(6, 4))
     for color, agent in zip(("C0", "C1", "C2", "C3"), agents):
         curves = [results[key] for key in results if key[0] == agent]
         length = min(len(c) for c in curves)
@@ -61,8 +60,35 @@ def plot(results, agents, path):
     ax.set_xlabel("frames")
     ax.set_ylabel("evaluation return")
     ax.legend()
+
+
+def plot(results, agents, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    plot_curves(ax, results, agents)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+
+
+def summary(results, outcomes, agents, seeds):
+    """Per agent: final and best evaluation return (mean, per seed), and when training first found reward."""
+    # On a sparse task the eval return can stay 0 for every agent; how often training episodes found any
+    # reward at all, and how early, tells exploration apart.
+    lines = [f"{'agent':<8}{'final mean':>11}{'final per seed':>18}{'best mean':>10}{'best per seed':>18}"
+             f"{'rewarded train episodes':>25}{'first at frame':>22}"]
+    for agent in agents:
+        finals = [results[agent, s][-1][1] for s in seeds]
+        bests = [max(r for _, r in results[agent, s]) for s in seeds]
+        rewarded = [len(outcomes[agent, s][1]) for s in seeds]
+        first = [str(outcomes[agent, s][1][0]) if outcomes[agent, s][1] else "-" for s in seeds]
+        lines.append(f"{agent:<8}{sum(finals) / len(finals):>11.1f}{' '.join(f'{v:.0f}' for v in finals):>18}"
+                     f"{sum(bests) / len(bests):>10.1f}{' '.join(f'{v:.0f}' for v in bests):>18}"
+                     f"{' '.join(map(str, rewarded)):>25}{' '.join(first):>22}")
+    return "\n".join(lines)
 
 
 def main():
@@ -77,24 +103,14 @@ def main():
     args = parser.parse_args()
 
     jobs = [(agent, seed) for seed in range(1, args.seeds + 1) for agent in args.agents]
+    setting = [*SETTING, *args.extra]
     with ThreadPoolExecutor(args.workers) as pool:
-        outcomes = dict(zip(jobs, pool.map(lambda job: run(*job, args), jobs)))
+        outcomes = dict(zip(jobs, pool.map(
+            lambda job: run(*job, args.task, args.frames, args.runs_dir, "objective_learning", setting), jobs)))
     results = {job: curve for job, (curve, _) in outcomes.items()}
 
     print(f"\n{args.task} from states, {args.frames} frames, {args.seeds} seeds")
-    # On a sparse task the eval return can stay 0 for every agent; how often training episodes found any
-    # reward at all, and how early, tells exploration apart.
-    print(f"{'agent':<8}{'final mean':>11}{'final per seed':>16}{'best mean':>10}{'best per seed':>15}"
-          f"{'rewarded train episodes':>25}{'first at frame':>24}")
-    for agent in args.agents:
-        seeds = range(1, args.seeds + 1)
-        finals = [results[agent, s][-1][1] for s in seeds]
-        bests = [max(r for _, r in results[agent, s]) for s in seeds]
-        rewarded = [len(outcomes[agent, s][1]) for s in seeds]
-        first = [str(outcomes[agent, s][1][0]) if outcomes[agent, s][1] else "-" for s in seeds]
-        print(f"{agent:<8}{sum(finals) / len(finals):>11.1f}{' '.join(f'{v:.0f}' for v in finals):>16}"
-              f"{sum(bests) / len(bests):>10.1f}{' '.join(f'{v:.0f}' for v in bests):>15}"
-              f"{' '.join(map(str, rewarded)):>25}{' '.join(first):>24}")
+    print(summary(results, outcomes, args.agents, range(1, args.seeds + 1)))
     path = Path(args.runs_dir) / "objective_learning" / args.task / "curves.png"
     plot(results, args.agents, path)
     print(f"curves: {path}")

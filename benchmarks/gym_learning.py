@@ -1,0 +1,81 @@
+"""DrQ-v2 and SRL on the sparse Gym tasks with distractor dimensions: evaluation curves and final returns.
+
+    python benchmarks/gym_learning.py                    # 2 tasks x Nm 1, 3 x 2 agents x 3 seeds, ~1 h on 2 cores
+    python benchmarks/gym_learning.py --noise-dims 1 2 3 --cartpole-frames 50000 --pendulum-frames 100000
+
+The CPU-scale learning check of the suites issue: every (task, Nm, agent, seed) is one ``srl train`` run
+from the task's preset, ``--workers`` at a time with one thread each. At the presets' widths (hidden_dim
+1024, batch 512) one update takes ~170 ms on one core, so a 50k-frame cartpole run would take over an hour:
+the check runs hidden_dim 256 and shorter budgets (``--cartpole-frames``, ``--pendulum-frames``) with the
+noise schedule shortened to match, which is stated with the results. Runs that finished before are reused.
+Evaluation is on the dense task, as in [KEM] (ambiguity 23). Writes ``gym_learning.png`` (one panel per
+task and Nm) next to the runs.
+"""
+
+import argparse
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from objective_learning import plot_curves, run, summary
+
+TASKS = {"gym/continuous_cartpole": "cartpole_frames", "gym/sparse_pendulum": "pendulum_frames"}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--agents", nargs="+", default=["drqv2", "srl"])
+    parser.add_argument("--noise-dims", nargs="+", type=int, default=[1, 3])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--cartpole-frames", type=int, default=20_000)
+    parser.add_argument("--pendulum-frames", type=int, default=30_000)
+    parser.add_argument("--hidden-dim", type=int, default=256)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--runs-dir", default="runs")
+    parser.add_argument("--extra", nargs="*", default=[], help="more key=value overrides for every run")
+    args = parser.parse_args()
+
+    def setting(task, nm):
+        frames = getattr(args, TASKS[task])
+        # The presets decay the noise over 20% of the spec's budget; keep that at most a third of this one.
+        decay = min({"gym/continuous_cartpole": 10_000, "gym/sparse_pendulum": 20_000}[task], frames // 3)
+        return frames, [f"noise_dims={nm}", f"hidden_dim={args.hidden_dim}",
+                        f"stddev_schedule=linear(1.0,0.1,{decay})", *args.extra]
+
+    seeds = range(1, args.seeds + 1)
+    # The longest runs first, so that the two workers finish together.
+    jobs = [(task, nm, agent, seed) for task in reversed(TASKS) for agent in reversed(args.agents)
+            for nm in args.noise_dims for seed in seeds]
+
+    def one(job):
+        task, nm, agent, seed = job
+        frames, overrides = setting(task, nm)
+        return run(agent, seed, task, frames, args.runs_dir, f"gym_learning/nm{nm}", overrides)
+
+    with ThreadPoolExecutor(args.workers) as pool:
+        outcomes = dict(zip(jobs, pool.map(one, jobs)))
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(TASKS), len(args.noise_dims), figsize=(4.5 * len(args.noise_dims), 7),
+                             squeeze=False)
+    for row, task in enumerate(TASKS):
+        for col, nm in enumerate(args.noise_dims):
+            group = {(agent, seed): outcomes[task, nm, agent, seed] for agent in args.agents for seed in seeds}
+            results = {key: curve for key, (curve, _) in group.items()}
+            frames, overrides = setting(task, nm)
+            print(f"\n{task}, Nm = {nm}, {frames} frames, {args.seeds} seeds, {' '.join(overrides)}")
+            print(summary(results, group, args.agents, seeds))
+            ax = axes[row][col]
+            plot_curves(ax, results, args.agents)
+            ax.set_title(f"{task.split('/')[1]}, Nm = {nm}")
+    fig.tight_layout()
+    path = Path(args.runs_dir) / "gym_learning" / "gym_learning.png"
+    fig.savefig(path, dpi=110)
+    print(f"curves: {path}")
+
+
+if __name__ == "__main__":
+    main()
