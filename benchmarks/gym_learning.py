@@ -49,7 +49,7 @@ def main():
     def one(job):
         task, nm, agent, seed = job
         frames, overrides = setting(task, nm)
-        return run(agent, seed, task, frames, args.runs_dir, f"gym_learning/nm{nm}", overrides)
+        return run(agent, seed, task, frames, args.runs_dir, f"gym_learning_nm{nm}", overrides)
 
     with ThreadPoolExecutor(args.workers) as pool:
         outcomes = dict(zip(jobs, pool.map(one, jobs)))
@@ -72,7 +72,7 @@ def main():
             plot_curves(ax, results, args.agents)
             ax.set_title(f"{task.split('/')[1]}, Nm = {nm}")
     fig.tight_layout()
-    path = Path(args.runs_dir) / "gym_learning" / "gym_learning.png"
+    path = Path(args.runs_dir) / "gym_learning.png"
     fig.savefig(path, dpi=110)
     print(f"curves: {path}")
 
