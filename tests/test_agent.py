@@ -139,3 +139,58 @@ def test_precisions_give_finite_fp32_losses(precision):
     metrics = agent.update(random_batch(), 10_000)
     assert metrics["critic_loss"].dtype == torch.float32 and torch.isfinite(metrics["critic_loss"])
     assert next(agent.encoder.parameters()).dtype == torch.float32
+
+
+def proprio_agent(seed=0):
+    torch.manual_seed(seed)
+    cfg = load_config(SMALL + ["task=adroit/pen"])
+    return DrQV2Agent((3, 84, 84), torch.uint8, 3, cfg, "cpu", proprio_dim=24)
+
+
+def test_proprioception_is_fused_after_the_trunk_as_drm_does():
+    agent = proprio_agent()
+    h = torch.randn(5, agent.encoder.repr_dim)
+    q = torch.randn(5, 24)
+    action = torch.rand(5, 3) * 2 - 1
+    for net in (agent.actor, agent.critic):
+        state_encoder, fusion = net.fusion.state_encoder, net.fusion.fusion
+        assert [m.out_features for m in state_encoder if isinstance(m, torch.nn.Linear)] == [32, 16]
+        assert [m.out_features for m in fusion if isinstance(m, torch.nn.Linear)] == [32, 16]
+    # f = Fusion(trunk(h) + StateEncoder(q)): by hand from the Linear weights.
+    relu = torch.relu
+    lin = lambda layer, x: x @ layer.weight.T + layer.bias  # noqa: E731
+    se, fu = agent.critic.fusion.state_encoder, agent.critic.fusion.fusion
+    f = lin(fu[2], relu(lin(fu[0], agent.critic.trunk(h) + lin(se[2], relu(lin(se[0], q))))))
+    q1, _ = agent.critic(h, action, q)
+    q1_by_hand = agent.critic.q1(torch.cat([f, action], -1))
+    torch.testing.assert_close(q1, q1_by_hand)
+    # The hand state changes what actor and critic output; the image trunk alone does not see it.
+    other = q + 1.0
+    assert not torch.allclose(agent.critic(h, action, q)[0], agent.critic(h, action, other)[0])
+    assert not torch.allclose(agent.actor(h, 0.1, q).mean, agent.actor(h, 0.1, other).mean)
+    with pytest.raises(ValueError, match="pass the proprio vector"):
+        agent.actor(h, 0.1)
+
+
+def test_a_proprio_update_trains_the_fusion_and_uses_the_next_hand_state_in_the_target():
+    agent = proprio_agent()
+    batch = random_batch(obs_shape=(3, 84, 84))
+    g = torch.Generator().manual_seed(3)
+    batch.proprio, batch.next_proprio = torch.randn(8, 24, generator=g), torch.randn(8, 24, generator=g)
+    twin = copy.deepcopy(agent)
+    before = {name: params(getattr(agent, name)) for name in ("actor", "critic")}
+    agent.update(copy.deepcopy(batch), step=10_000)
+    for name in ("actor", "critic"):
+        after = params(getattr(agent, name))
+        moved = [k for k in after if k.startswith("fusion.") and not torch.equal(before[name][k], after[k])]
+        assert len(moved) == 8, f"{name}: {moved}"
+    # Another next hand state gives another critic target, hence another update.
+    batch.next_proprio = batch.next_proprio + 1.0
+    twin.update(batch, step=10_000)
+    assert not torch.equal(params(agent.critic)["q1.0.weight"], params(twin.critic)["q1.0.weight"])
+
+
+def test_without_proprio_the_networks_are_drqv2s():
+    agent = make()
+    assert agent.actor.fusion is None and agent.critic.fusion is None
+    assert not any(name.startswith("fusion") for name in agent.critic.state_dict())

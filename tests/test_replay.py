@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from srl.data.replay import ReplayBuffer
+from srl.errors import UserError
 
 GAMMA = 0.9
 
@@ -188,7 +189,7 @@ def test_state_dict_round_trip_resumes_the_same_samples():
     fill(a, episodes[15:])
     fill(b, episodes[15:])
     for x, y in zip(vars(a.sample(32, window=2)).values(), vars(b.sample(32, window=2)).values()):
-        assert torch.equal(x, y)
+        assert (x is None and y is None) or torch.equal(x, y)
 
 
 def test_an_open_episode_is_closed_when_a_new_one_starts():
@@ -199,3 +200,35 @@ def test_an_open_episode_is_closed_when_a_new_one_starts():
     buffer.add(np.zeros(2), 1.0, np.array([1, 1], np.float32), False, True)
     batch = buffer.sample(50)
     assert torch.all(batch.obs[:, 0] == batch.next_obs[:, 0])  # no sample runs from episode 0 into 1
+
+
+def test_proprioception_comes_back_at_the_start_and_the_nstep_end():
+    rng = np.random.default_rng(11)
+    episodes = make_episodes(rng, 20)
+    buffer = ReplayBuffer(10_000, (2,), torch.float32, 2, frame_stack=3, nstep=3, discount=GAMMA, seed=0,
+                          proprio_dim=3)
+    for episode in episodes:  # proprio of observation t: [id, t, -t], unstacked
+        hand = lambda t: np.array([episode["id"], t, -t], np.float32)  # noqa: E731
+        buffer.add_first(episode["obs"][0], proprio=hand(0))
+        for t in range(1, episode["length"] + 1):
+            final = t == episode["length"]
+            buffer.add(episode["action"][t], episode["reward"][t], episode["obs"][t],
+                       terminated=final and episode["ending"] == "terminated",
+                       truncated=final and episode["ending"] == "truncated", proprio=hand(t))
+    batch = buffer.sample(256, window=2)
+    for i in range(256):
+        episode_id, t = (int(v) for v in batch.obs[i, -2:])
+        steps = min(3, episodes[episode_id]["length"] - t)
+        assert batch.proprio[i].tolist() == [episode_id, t, -t]
+        assert batch.next_proprio[i].tolist() == [episode_id, t + steps, -(t + steps)]
+    with pytest.raises(ValueError, match="pass proprio="):
+        buffer.add_first(np.zeros(2, np.float32))
+    # Checkpoints carry it; a buffer that expects it refuses a checkpoint without it.
+    restored = ReplayBuffer(10_000, (2,), torch.float32, 2, frame_stack=3, nstep=3, discount=GAMMA, seed=5,
+                            proprio_dim=3)
+    restored.load_state_dict(buffer.state_dict())
+    assert torch.equal(restored.proprio, buffer.proprio)
+    plain = ReplayBuffer(10_000, (2,), torch.float32, 2, frame_stack=3, nstep=3, discount=GAMMA, seed=5)
+    fill(plain, episodes[:3])
+    with pytest.raises(UserError, match="proprioception changed"):
+        restored.load_state_dict(plain.state_dict())

@@ -225,6 +225,11 @@ def test_srl_trains_on_the_robotics_suites_and_logs_success(tiny, task, column):
     assert [int(r["frame"]) for r in evals] == [0, 200, 400]
     assert all(float(r["success_rate"]) in (0.0, 1.0) and column in r for r in evals)  # one episode each
     assert float(rows(run_dir / "train.csv")[-1]["srl_loss"]) >= 0
+    if task.startswith("adroit"):  # the preset fuses the hand state, and the buffer keeps one per frame
+        state = checkpoint.load(run_dir / "checkpoint.pt")
+        assert any(key.startswith("fusion.state_encoder") for key in state["agent"]["actor"])
+        hand = state["buffer"]["proprio"]
+        assert hand.shape == (state["buffer"]["obs"].shape[0], 24) and hand.std(0).gt(0).sum() >= 20
 
 
 def test_robotics_keys_are_refused_elsewhere_with_one_sentence():
@@ -236,3 +241,6 @@ def test_robotics_keys_are_refused_elsewhere_with_one_sentence():
         load_config(["task=metaworld/pick-place", "reward=dense_raw"])
     with pytest.raises(UserError, match="reward=shaped is not one of"):
         load_config(["task=adroit/pen", "reward=shaped"])
+    with pytest.raises(UserError, match="proprio=true fuses Adroit's hand state; dmc/walker_walk has none"):
+        load_config(["task=dmc/walker_walk", "proprio=true"])
+    assert load_config(["task=adroit/hammer"]).proprio and not load_config(["task=adroit/hammer", "proprio=false"]).proprio

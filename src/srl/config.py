@@ -84,6 +84,9 @@ class Config:
     # the success flag; Adroit: the Sparse-v1 tasks, +10 on success else -0.1) or dense_raw (Adroit as shipped).
     camera: str = ""
     reward: str = "dense"
+    # Adroit: fuse the 24-d hand joint positions into actor and critic as DrM does (ambiguity 20; the adroit
+    # presets set it); false trains on pixels alone. Other suites have no proprioception to fuse.
+    proprio: bool = False
     # --- training loop ---
     num_train_frames: int = 1_100_000
     num_seed_frames: int = 4000
@@ -227,6 +230,8 @@ def _validate_robotics(cfg):
             if cfg[key] != default:
                 raise UserError(f"{key}={cfg[key]} applies to the metaworld and adroit suites only: drop it for "
                                 f"{cfg.task_name}")
+    if cfg.proprio and suite != "adroit":
+        raise UserError(f"proprio=true fuses Adroit's hand state; {cfg.task_name} has none: drop it")
     if cfg.reward == "dense_raw" and suite != "adroit":
         raise UserError("reward=dense_raw (the reward as gymnasium-robotics ships it) exists for adroit tasks only")
 

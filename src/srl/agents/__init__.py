@@ -16,13 +16,13 @@ REGISTRY = {
 }
 
 
-def make_agent(cfg, obs_shape, obs_dtype, action_dim, device):
+def make_agent(cfg, obs_shape, obs_dtype, action_dim, device, proprio_dim=0):
     name = cfg.agent.name
     if name not in REGISTRY:
         raise UserError(f"unknown agent {name!r}: choose one of {', '.join(sorted(REGISTRY))}")
     build = REGISTRY[name]
     return DrQV2Agent(obs_shape, obs_dtype, action_dim, cfg, device,
-                      objectives=lambda repr_dim: build(cfg, repr_dim, action_dim))
+                      objectives=lambda repr_dim: build(cfg, repr_dim, action_dim), proprio_dim=proprio_dim)
 
 
 __all__ = ["DBCObjective", "DrQV2Agent", "Encoded", "Objective", "REGISTRY", "SRLObjective", "make_agent"]

@@ -9,7 +9,8 @@ Per update, on a batch (s_t, a_t, R_t, Gamma_t, s_{t+n}) whose frames are augmen
     Qbar <- tau Q + (1 - tau) Qbar
 
 Objectives add their losses to L_Q before the one backward, reading the same h and z (computed once);
-the actor never trains the encoder.
+the actor never trains the encoder. With ``proprio_dim`` > 0 (Adroit's hand state, ambiguity 20) actor and
+critic fuse q_t (q_{t+n} in the target) after their trunks, DrM's way; z stays the image feature.
 """
 
 import contextlib
@@ -29,7 +30,7 @@ from srl.utils.schedule import parse_schedule
 class DrQV2Agent:
     """``objectives``: Objective modules, or a function of the encoder's output size that builds them."""
 
-    def __init__(self, obs_shape, obs_dtype, action_dim, cfg, device, objectives=()):
+    def __init__(self, obs_shape, obs_dtype, action_dim, cfg, device, objectives=(), proprio_dim=0):
         self.device = torch.device(device)
         self.stddev = parse_schedule(cfg.stddev_schedule)
         self.stddev_clip = cfg.stddev_clip
@@ -37,8 +38,9 @@ class DrQV2Agent:
         self.pixels = obs_dtype == torch.uint8
         self.encoder = make_encoder(obs_shape, obs_dtype, channels_last=cfg.channels_last).to(self.device)
         repr_dim = self.encoder.repr_dim
-        self.actor = Actor(repr_dim, action_dim, cfg.feature_dim, cfg.hidden_dim).to(self.device)
-        self.critic = Critic(repr_dim, action_dim, cfg.feature_dim, cfg.hidden_dim).to(self.device)
+        self.proprio_dim = proprio_dim
+        self.actor = Actor(repr_dim, action_dim, cfg.feature_dim, cfg.hidden_dim, proprio_dim).to(self.device)
+        self.critic = Critic(repr_dim, action_dim, cfg.feature_dim, cfg.hidden_dim, proprio_dim).to(self.device)
         self.critic_target = copy.deepcopy(self.critic)
         self.critic_target.requires_grad_(False)
         if callable(objectives):
@@ -79,10 +81,12 @@ class DrQV2Agent:
 
     # --- acting ---
     @torch.no_grad()
-    def act(self, obs, step, eval_mode):
+    def act(self, obs, step, eval_mode, proprio=None):
         obs = torch.as_tensor(obs, device=self.device).unsqueeze(0)
+        if proprio is not None:
+            proprio = torch.as_tensor(proprio, dtype=torch.float32, device=self.device).unsqueeze(0)
         with self.autocast():
-            dist = self.actor(self.encoder(obs), self.stddev(step))
+            dist = self.actor(self.encoder(obs), self.stddev(step), proprio)
             action = dist.mean if eval_mode else dist.sample(clip=None)
         return action.float().cpu().numpy()[0]
 
@@ -98,7 +102,8 @@ class DrQV2Agent:
             z = self.critic.trunk(h)
             with torch.no_grad():
                 next_h = self.encoder(next_obs)
-            critic_loss, metrics = self.critic_loss(z, batch.action, batch.reward, batch.discount, next_h, step)
+            critic_loss, metrics = self.critic_loss(z, batch.action, batch.reward, batch.discount, next_h, step,
+                                                    batch.proprio, batch.next_proprio)
             loss = critic_loss
             encoded = Encoded(h=h, trunk=z)
             for objective in self.objectives:
@@ -113,30 +118,30 @@ class DrQV2Agent:
         for optimizer in optimizers:
             optimizer.step()
 
-        metrics.update(self.update_actor(h.detach(), step))
+        metrics.update(self.update_actor(h.detach(), step, batch.proprio))
         self.soft_update_target()
         self.num_updates += 1
         return metrics
 
-    def critic_loss(self, z, action, reward, discount, next_h, step):
+    def critic_loss(self, z, action, reward, discount, next_h, step, proprio=None, next_proprio=None):
         """The n-step double-Q loss on the trunk output z = trunk_Q(h) (shared with the objectives)."""
         std = self.stddev(step)
         with torch.no_grad():
-            next_action = self.actor(next_h, std).sample(clip=self.stddev_clip)
-            target_q1, target_q2 = self.critic_target(next_h, next_action)
+            next_action = self.actor(next_h, std, next_proprio).sample(clip=self.stddev_clip)
+            target_q1, target_q2 = self.critic_target(next_h, next_action, next_proprio)
             target_q = reward + discount * torch.min(target_q1, target_q2).float()
-        q1, q2 = self.critic.heads(z, action)
+        q1, q2 = self.critic.heads(z, action, proprio)
         loss = F.mse_loss(q1.float(), target_q) + F.mse_loss(q2.float(), target_q)
         metrics = {"critic_loss": loss.detach(), "critic_q1": q1.detach().float().mean(),
                    "critic_q2": q2.detach().float().mean(), "critic_target_q": target_q.mean(),
                    "batch_reward": reward.mean()}
         return loss, metrics
 
-    def update_actor(self, h, step):
+    def update_actor(self, h, step, proprio=None):
         with self.autocast():
-            dist = self.actor(h, self.stddev(step))
+            dist = self.actor(h, self.stddev(step), proprio)
             action = dist.sample(clip=self.stddev_clip)
-            q1, q2 = self.critic(h, action)
+            q1, q2 = self.critic(h, action, proprio)
             loss = -torch.min(q1, q2).float().mean()
         self.actor_opt.zero_grad(set_to_none=True)
         # Only the actor's gradients: the critic's would be computed and thrown away (the next update's

@@ -22,6 +22,7 @@ noise_dims: 1
 eval_sparse: false
 camera: ''
 reward: dense
+proprio: false
 
 num_seed_frames: 4000
 eval_every_frames: 10000

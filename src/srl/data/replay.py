@@ -10,7 +10,9 @@ entry of a finished episode, which is all sampling needs:
   ``R = sum_{i<m} gamma^i r_{g+1+i}`` and bootstrap discount ``Gamma = gamma^m`` (0 if the episode
   terminated at ``g+m``; a truncated episode still bootstraps from its final observation);
 * an optional window of the next ``T`` actions, rewards and stacked observations, with a mask that is 0
-  past the episode end.
+  past the episode end;
+* with ``proprio_dim`` > 0, a proprioceptive vector per entry (Adroit's hand state), returned unstacked
+  for the start and the n-step end, as DrM's Adroit buffer returns ``obs_sensor``.
 
 Every start index with at least one transition after it is valid, the last n-1 of an episode included.
 Candidates are drawn uniformly and invalid ones rejected, so the cost of a batch does not depend on how
@@ -37,6 +39,9 @@ class Batch:
     window_action: Optional[torch.Tensor] = None  # (B, T, A): actions a_t .. a_{t+T-1}
     window_reward: Optional[torch.Tensor] = None  # (B, T): immediate rewards r_t .. r_{t+T-1} of (s_{t+k}, a_{t+k})
     window_mask: Optional[torch.Tensor] = None  # (B, T): 1 where step j lies inside the episode
+    # Present when the buffer stores proprioception.
+    proprio: Optional[torch.Tensor] = None  # (B, P) at the start
+    next_proprio: Optional[torch.Tensor] = None  # (B, P) m steps later
 
     def to(self, device, non_blocking=True):
         values = {f.name: getattr(self, f.name) for f in fields(self)}
@@ -45,7 +50,7 @@ class Batch:
 
 class ReplayBuffer:
     def __init__(self, capacity, obs_shape, obs_dtype, action_dim, frame_stack=3, nstep=3, discount=0.99,
-                 device="cpu", seed=0):
+                 device="cpu", seed=0, proprio_dim=0):
         self.capacity = int(capacity)
         self.frame_stack = frame_stack
         self.nstep = nstep
@@ -57,6 +62,8 @@ class ReplayBuffer:
         self.position = torch.zeros(self.capacity, dtype=torch.int32, device=self.device)  # t within episode
         self.last = torch.zeros(self.capacity, dtype=torch.bool, device=self.device)
         self.terminal = torch.zeros(self.capacity, dtype=torch.bool, device=self.device)
+        self.proprio = (torch.zeros((self.capacity, proprio_dim), dtype=torch.float32, device=self.device)
+                        if proprio_dim else None)
         self.num_written = 0  # entries written since the start; entry g lives in slot g % capacity
         self._episode_position = None  # t of the newest entry while an episode is open, else None
         self.generator = torch.Generator(device=self.device)
@@ -64,24 +71,33 @@ class ReplayBuffer:
         self._arange_k = torch.arange(frame_stack - 1, -1, -1, device=self.device)  # k-1 .. 0 frames back
 
     # --- writing ---
-    def add_first(self, obs):
+    def add_first(self, obs, proprio=None):
         """Start an episode with its reset observation (an open episode is closed as truncated)."""
+        self._check_proprio(proprio)
         if self._episode_position is not None:
             self.last[(self.num_written - 1) % self.capacity] = True
-        self._write(obs, action=None, reward=0.0, position=0, last=False, terminal=False)
+        self._write(obs, action=None, reward=0.0, position=0, last=False, terminal=False, proprio=proprio)
         self._episode_position = 0
 
-    def add(self, action, reward, next_obs, terminated, truncated):
+    def add(self, action, reward, next_obs, terminated, truncated, proprio=None):
         """Append one transition of the open episode: the action taken, its reward, what it led to."""
         if self._episode_position is None:
             raise RuntimeError("ReplayBuffer.add called before add_first")
+        self._check_proprio(proprio)
         done = bool(terminated or truncated)
-        self._write(next_obs, action, reward, self._episode_position + 1, done, bool(terminated))
+        self._write(next_obs, action, reward, self._episode_position + 1, done, bool(terminated), proprio)
         self._episode_position = None if done else self._episode_position + 1
 
-    def _write(self, obs, action, reward, position, last, terminal):
+    def _check_proprio(self, proprio):
+        # Before anything is written: a full ring would otherwise lose its oldest entry to a refused call.
+        if self.proprio is not None and proprio is None:
+            raise ValueError("this buffer stores proprioception: pass proprio= with every observation")
+
+    def _write(self, obs, action, reward, position, last, terminal, proprio=None):
         slot = self.num_written % self.capacity
         self.obs[slot] = torch.as_tensor(obs)
+        if self.proprio is not None:
+            self.proprio[slot] = torch.as_tensor(proprio, dtype=torch.float32)
         if action is None:
             self.action[slot] = 0.0
         else:
@@ -100,8 +116,7 @@ class ReplayBuffer:
 
     def bytes_per_transition(self, episode_length=None):
         """Allocated bytes per stored entry; with ``episode_length`` L, per transition (L+1 entries hold L)."""
-        per_entry = sum(t.element_size() * t[0].numel() for t in
-                        (self.obs, self.action, self.reward, self.position, self.last, self.terminal))
+        per_entry = sum(t.element_size() * t[0].numel() for t in self._stored().values())
         return per_entry * (1 + 1 / episode_length) if episode_length else per_entry
 
     def sample(self, batch_size, window=0, window_obs=None):
@@ -120,6 +135,9 @@ class ReplayBuffer:
         bootstrap = (self.discount ** steps.float()) * alive
         batch = Batch(obs=self._stack(starts), action=self.action[(starts + 1) % self.capacity],
                       reward=nstep_return, discount=bootstrap[:, None], next_obs=self._stack(end))
+        if self.proprio is not None:
+            batch.proprio = self.proprio[starts % self.capacity]
+            batch.next_proprio = self.proprio[end % self.capacity]
         if window:
             offsets = torch.arange(1, window + 1, device=self.device)
             mask = offsets[None, :] <= lookahead_last[:, None]
@@ -174,23 +192,30 @@ class ReplayBuffer:
         return frames.reshape(entries.shape[0], -1, *frames.shape[2:])
 
     # --- checkpoints ---
+    def _stored(self):
+        arrays = {name: getattr(self, name) for name in ("obs", "action", "reward", "position", "last", "terminal")}
+        if self.proprio is not None:
+            arrays["proprio"] = self.proprio
+        return arrays
+
     def state_dict(self):
         stored = min(self.num_written, self.capacity)
         return {
             "num_written": self.num_written,
             "episode_position": -1 if self._episode_position is None else self._episode_position,
             "generator": self.generator.get_state(),
-            **{name: getattr(self, name)[:stored].cpu().clone() for name in
-               ("obs", "action", "reward", "position", "last", "terminal")},
+            **{name: array[:stored].cpu().clone() for name, array in self._stored().items()},
         }
 
     def load_state_dict(self, state):
         stored = state["obs"].shape[0]
-        if stored > self.capacity or tuple(state["obs"].shape[1:]) != tuple(self.obs.shape[1:]):
-            raise UserError("the checkpoint's replay buffer does not fit this config "
-                            "(capacity or observation shape changed): use a new experiment name")
-        for name in ("obs", "action", "reward", "position", "last", "terminal"):
-            getattr(self, name)[:stored] = state[name].to(self.device)
+        arrays = self._stored()
+        if stored > self.capacity or any(name not in state or tuple(state[name].shape[1:]) != tuple(a.shape[1:])
+                                         for name, a in arrays.items()):
+            raise UserError("the checkpoint's replay buffer does not fit this config (capacity, observation "
+                            "shape or proprioception changed): use a new experiment name")
+        for name, array in arrays.items():
+            array[:stored] = state[name].to(self.device)
         self.num_written = int(state["num_written"])
         position = int(state["episode_position"])
         self._episode_position = None if position < 0 else position

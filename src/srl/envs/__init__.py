@@ -54,6 +54,13 @@ def make_env(cfg, seed, evaluation=False):
     raise UserError(f"unknown suite {suite!r}: choose one of {', '.join(SUITES)}")
 
 
+def proprio_dim(cfg):
+    """Size of the proprioceptive vector the agent fuses (``info["proprio"]`` of every reset and step), or 0."""
+    if not cfg.proprio:
+        return 0
+    return _import_suite(cfg.task_name.partition("/")[0]).PROPRIO_DIM
+
+
 def _import_suite(suite):
     import importlib
 
@@ -66,4 +73,4 @@ def _import_suite(suite):
         raise UserError(f"the {suite} suite is not installed ({error.name} is missing): run {install}") from None
 
 
-__all__ = ["FrameStack", "make_env", "SUITES"]
+__all__ = ["FrameStack", "make_env", "proprio_dim", "SUITES"]

@@ -1,4 +1,10 @@
-"""DrQ-v2's actor and double-Q critic, each with its own trunk Linear -> LayerNorm -> tanh."""
+"""DrQ-v2's actor and double-Q critic, each with its own trunk Linear -> LayerNorm -> tanh.
+
+With ``proprio_dim`` > 0 each also fuses a proprioceptive vector q into its trunk feature the way DrM's
+Adroit agent does (spec/algorithms.md 4.6): f = Fusion(trunk(h) + StateEncoder(q)), both two-layer MLPs
+of width ``hidden_dim`` with no LayerNorm or tanh after the fusion. The critic keeps trunk(h) apart from
+the fused f, so a representation objective shapes the image representation and not the hand state.
+"""
 
 import torch
 import torch.nn as nn
@@ -14,6 +20,28 @@ def mlp(in_dim, hidden_dim, out_dim):
     return nn.Sequential(nn.Linear(in_dim, hidden_dim), nn.ReLU(inplace=True),
                          nn.Linear(hidden_dim, hidden_dim), nn.ReLU(inplace=True),
                          nn.Linear(hidden_dim, out_dim))
+
+
+class ProprioFusion(nn.Module):
+    """DrM's Adroit fusion: f = Fusion(x + StateEncoder(q)) for a trunk feature x and a proprioceptive q."""
+
+    def __init__(self, proprio_dim, feature_dim, hidden_dim):
+        super().__init__()
+        self.state_encoder = nn.Sequential(nn.Linear(proprio_dim, hidden_dim), nn.ReLU(inplace=True),
+                                           nn.Linear(hidden_dim, feature_dim))
+        self.fusion = nn.Sequential(nn.Linear(feature_dim, hidden_dim), nn.ReLU(inplace=True),
+                                    nn.Linear(hidden_dim, feature_dim))
+
+    def forward(self, x, proprio):
+        return self.fusion(x + self.state_encoder(proprio.to(x.dtype)))
+
+
+def _fused(fusion, x, proprio):
+    if fusion is None:
+        return x
+    if proprio is None:
+        raise ValueError("this network fuses proprioception: pass the proprio vector with the observation")
+    return fusion(x, proprio)
 
 
 class TruncatedNormal:
@@ -47,28 +75,31 @@ class TruncatedNormal:
 
 
 class Actor(nn.Module):
-    def __init__(self, repr_dim, action_dim, feature_dim, hidden_dim):
+    def __init__(self, repr_dim, action_dim, feature_dim, hidden_dim, proprio_dim=0):
         super().__init__()
         self.trunk = trunk(repr_dim, feature_dim)
+        self.fusion = ProprioFusion(proprio_dim, feature_dim, hidden_dim) if proprio_dim else None
         self.policy = mlp(feature_dim, hidden_dim, action_dim)
         self.apply(weight_init)
 
-    def forward(self, h, std):
-        mean = torch.tanh(self.policy(self.trunk(h)))
+    def forward(self, h, std, proprio=None):
+        mean = torch.tanh(self.policy(_fused(self.fusion, self.trunk(h), proprio)))
         return TruncatedNormal(mean, std)
 
 
 class Critic(nn.Module):
-    def __init__(self, repr_dim, action_dim, feature_dim, hidden_dim):
+    def __init__(self, repr_dim, action_dim, feature_dim, hidden_dim, proprio_dim=0):
         super().__init__()
         self.trunk = trunk(repr_dim, feature_dim)
+        self.fusion = ProprioFusion(proprio_dim, feature_dim, hidden_dim) if proprio_dim else None
         self.q1 = mlp(feature_dim + action_dim, hidden_dim, 1)
         self.q2 = mlp(feature_dim + action_dim, hidden_dim, 1)
         self.apply(weight_init)
 
-    def forward(self, h, action):
-        return self.heads(self.trunk(h), action)
+    def forward(self, h, action, proprio=None):
+        return self.heads(self.trunk(h), action, proprio)
 
-    def heads(self, z, action):
-        za = torch.cat([z, action], dim=-1)
+    def heads(self, z, action, proprio=None):
+        """Q_1, Q_2 of the trunk feature z = trunk(h), fused with the proprioception first if the critic has it."""
+        za = torch.cat([_fused(self.fusion, z, proprio), action], dim=-1)
         return self.q1(za), self.q2(za)

@@ -19,7 +19,7 @@ from tqdm import tqdm
 from srl.agents import make_agent
 from srl.config import Config
 from srl.data.replay import ReplayBuffer
-from srl.envs import FrameStack, make_env
+from srl.envs import FrameStack, make_env, proprio_dim
 from srl.errors import NonFiniteLoss, UserError
 from srl.train import checkpoint, seeding
 from srl.train.logger import Logger
@@ -90,11 +90,12 @@ class Trainer:
         obs_dtype = torch.uint8 if space.dtype == np.uint8 else torch.float32
         obs_shape = (space.shape[0] * cfg.frame_stack, *space.shape[1:])
         self.action_dim = self.train_env.action_space.shape[0]
-        self.agent = make_agent(cfg, obs_shape, obs_dtype, self.action_dim, self.device)
+        self.proprio_dim = proprio_dim(cfg)
+        self.agent = make_agent(cfg, obs_shape, obs_dtype, self.action_dim, self.device, self.proprio_dim)
         buffer_device = self.device if cfg.replay_device == "same" else torch.device("cpu")
         self.buffer = ReplayBuffer(cfg.replay_buffer_size, space.shape, obs_dtype, self.action_dim,
                                    frame_stack=cfg.frame_stack, nstep=cfg.nstep, discount=cfg.discount,
-                                   device=buffer_device, seed=cfg.seed)
+                                   device=buffer_device, seed=cfg.seed, proprio_dim=self.proprio_dim)
         self.action_rng = np.random.default_rng(cfg.seed)
         self.step = 0
         self.episode = 0
@@ -162,8 +163,9 @@ class Trainer:
     def _train_episode(self, train_steps, seed_steps):
         cfg = self.cfg
         env, buffer, agent = self.train_env, self.buffer, self.agent
-        obs, _ = env.reset()
-        buffer.add_first(obs)
+        obs, info = env.reset()
+        proprio = self._proprio(info)
+        buffer.add_first(obs, proprio)
         stack = FrameStack(cfg.frame_stack)
         stacked = stack.reset(obs)
         sums, count = {}, 0
@@ -173,7 +175,7 @@ class Trainer:
             if self.step < seed_steps:
                 action = self.action_rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
             else:
-                action = agent.act(stacked, self.step, eval_mode=False)
+                action = agent.act(stacked, self.step, eval_mode=False, proprio=proprio)
                 if not np.isfinite(action).all():  # NaN weights: the simulator would fail next, less clearly
                     self._stop_non_finite("the policy's action", action)
             if self.step >= seed_steps and self.step % cfg.update_every_steps == 0:
@@ -182,8 +184,9 @@ class Trainer:
                 for key, value in metrics.items():
                     sums[key] = sums[key] + value if key in sums else value
                 count += 1
-            obs, reward, terminated, truncated, _ = env.step(action)
-            buffer.add(action, reward, obs, terminated, truncated)
+            obs, reward, terminated, truncated, info = env.step(action)
+            proprio = self._proprio(info)
+            buffer.add(action, reward, obs, terminated, truncated, proprio)
             stacked = stack.push(obs)
             episode_reward += reward
             episode_steps += 1
@@ -207,6 +210,9 @@ class Trainer:
             self._stop_non_finite(bad[0], averaged[bad[0]])
         return True
 
+    def _proprio(self, info):
+        return info["proprio"] if self.proprio_dim else None
+
     def _stop_non_finite(self, what, value):
         kept = f"frame {self.last_checkpoint_frame}" if self.last_checkpoint_frame is not None else "none yet"
         raise NonFiniteLoss(f"{what} became {value} by frame {self.frame}; training stopped and the last "
@@ -218,7 +224,8 @@ class Trainer:
         successes = {}  # per episode: "success" (succeeded at any step), "goal_held" (the env's own criterion)
         started = time.perf_counter()
         for index in range(cfg.num_eval_episodes):
-            obs, _ = env.reset()
+            obs, info = env.reset()
+            proprio = self._proprio(info)
             stack = FrameStack(cfg.frame_stack)
             stacked = stack.reset(obs)
             record = cfg.save_video and index == 0
@@ -226,8 +233,9 @@ class Trainer:
                 frames.append(env.render(256))
             total, steps, done, info, succeeded = 0.0, 0, False, {}, False
             while not done:
-                action = self.agent.act(stacked, self.step, eval_mode=True)
+                action = self.agent.act(stacked, self.step, eval_mode=True, proprio=proprio)
                 obs, reward, terminated, truncated, info = env.step(action)
+                proprio = self._proprio(info)
                 stacked = stack.push(obs)
                 total += reward
                 steps += 1

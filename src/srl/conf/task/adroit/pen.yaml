@@ -4,6 +4,7 @@
 # Episodes: the 200 frames gymnasium-robotics 1.4.2 registers; DrM's mj_envs pen-v0 had 100 (max_episode_frames=100).
 task_name: adroit/pen
 frame_stack: 1  # DrM: one frame, fused with the 24-d hand state (ambiguity 20)
+proprio: true  # DrM's fusion of the hand state into actor and critic; proprio=false for pixels only
 action_repeat: 2  # DrM
 discount: 0.99  # DrM (with nstep 3, the default)
 num_train_frames: 4000000  # ambiguity 17: DrM's 6.1M, capped at SRL's "1 ~ 4M"

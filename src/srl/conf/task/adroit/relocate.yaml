@@ -4,6 +4,7 @@
 # Camera: vil_camera; DrM stacks cam1..cam3 (9 channels), which the 1.4.2 XML lacks. Episodes: the registered 200 frames.
 task_name: adroit/relocate
 frame_stack: 1  # DrM: one frame, fused with the 24-d hand state (ambiguity 20)
+proprio: true  # DrM's fusion of the hand state into actor and critic; proprio=false for pixels only
 action_repeat: 2  # DrM
 discount: 0.99  # DrM (with nstep 3, the default)
 num_train_frames: 4000000  # ambiguity 17: DrM's 6.1M, capped at SRL's "1 ~ 4M"
