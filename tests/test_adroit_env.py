@@ -16,7 +16,7 @@ pytest.importorskip("gymnasium_robotics")
 import gymnasium as gym  # noqa: E402
 
 from srl.envs.adroit import (  # noqa: E402
-    GOAL_ACHIEVED_STEPS, TASKS, AdroitEnv, drm_success, is_known,
+    DRM_REWARD_SCALE, GOAL_ACHIEVED_STEPS, TASKS, AdroitEnv, drm_success, is_known,
 )
 
 STATE_DIMS = {"pen": 45, "hammer": 46, "door": 39, "relocate": 39}
@@ -160,7 +160,7 @@ def test_hammer_dense_reward_has_the_reach_sign_corrected(make):
             for env in (fixed, raw):
                 env._env.data.qpos[26] = 0.1  # nail_dir, the nail's slide joint
                 mujoco.mj_forward(env._env.model, env._env.data)
-        r_fixed, r_raw = fixed.step(action)[1], raw.step(action)[1]
+        r_fixed, r_raw = fixed.step(action)[1] / DRM_REWARD_SCALE["hammer"], raw.step(action)[1]
         by_hand, reach = corrected_hammer_reward(fixed._env)
         assert r_fixed == pytest.approx(by_hand, abs=1e-9)
         # 1.4.2 pays +0.1 * reach where mj_envs charges -0.1 * reach; nothing else differs.
@@ -180,13 +180,14 @@ def test_door_and_relocate_dense_rewards_differ_from_1_4_2_only_in_the_reach_sig
         raw = make(name, 1, obs="states", action_repeat=1, reward="dense_raw")
         fixed.reset(), raw.reset()
         for action in actions(fixed, 20):
-            r_fixed, r_raw = fixed.step(action)[1], raw.step(action)[1]
+            r_fixed, r_raw = fixed.step(action)[1] / DRM_REWARD_SCALE[name], raw.step(action)[1]
             assert r_raw - r_fixed == pytest.approx(0.2 * np.linalg.norm(reach(fixed._env)), abs=1e-9)
     pen = make("pen", 1, obs="states", action_repeat=1)
     pen_raw = make("pen", 1, obs="states", action_repeat=1, reward="dense_raw")
     pen.reset(), pen_raw.reset()
     for action in actions(pen, 5):
-        assert pen.step(action)[1] == pen_raw.step(action)[1]  # pen has no sign error
+        # pen has no sign error; DrM's dense rewards are the mj_envs ones over 50 (pen), 100, 20, 30
+        assert pen.step(action)[1] == pytest.approx(pen_raw.step(action)[1] / 50, abs=1e-12)
 
 
 def test_sparse_reward_is_plus_10_or_minus_0_1_per_sub_step(make):

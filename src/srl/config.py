@@ -80,7 +80,8 @@ class Config:
     noise_dims: int = 1  # N_m: observations get (N_m - 1) x dim(S) fresh N(0, 1) dimensions (1 = none)
     eval_sparse: bool = False  # False evaluates on the default task, as [KEM] does; True on the sparse one
     # MetaWorld and Adroit: the camera ("" = the suite's: corner2, vil_camera) and the reward: dense (MetaWorld's
-    # shaped v2 reward; Adroit's, with the 1.4.2 sign error of hammer/door/relocate corrected), sparse (MetaWorld:
+    # shaped v2 reward; Adroit's as DrM's wrapper gives it: the 1.4.2 sign error of hammer/door/relocate corrected,
+    # rescaled by 1/50 pen, 1/100 hammer, 1/20 door, 1/30 relocate), sparse (MetaWorld:
     # the success flag; Adroit: the Sparse-v1 tasks, +10 on success else -0.1) or dense_raw (Adroit as shipped).
     camera: str = ""
     reward: str = "dense"

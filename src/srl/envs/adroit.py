@@ -20,16 +20,19 @@ DrM's Adroit pipeline (spec/algorithms.md 6.3) wraps mj_envs, with these choices
   drop no longer ends the episode (mj_envs ended it with discount 0).
 * **Action repeat** as DMCEnv: the rewards of the sub-steps are summed, and the repeat stops at the end of
   the episode. Actions are float32 in [-1, 1]; the env maps them onto the actuator ranges.
-* **Rewards** (``reward=``), not rescaled (DrM divides by 50 pen, 100 hammer, 20 door, 30 relocate;
-  ambiguity 21 leaves that to a later option):
+* **Rewards** (``reward=``):
 
-  - ``"dense"``: mj_envs' dense reward with its bonuses. Pen is 1.4.2's own. Hammer, door and relocate are
-    recomputed here from the env's data after each sub-step, because their 1.4.2 versions (changed in 1.2.1,
-    see the farama notice gymnasium-robotics prints on import) pay ``+0.1 * ||palm - hammer/handle/object||``,
-    rewarding the hand for staying *away* from the object; mj_envs and DrM have ``-0.1 * ...``. Nothing else
-    differs, so the fixed reward is 1.4.2's minus ``0.2 * ||palm - object||``.
+  - ``"dense"``: DrM's reward (ambiguity 21: its wrappers as they are): mj_envs' dense reward with its
+    bonuses, summed over the repeat and rescaled by :data:`DRM_REWARD_SCALE` (1/50 pen, 1/100 hammer, 1/20
+    door, 1/30 relocate; Table 4's pen ~79 and hammer ~171 are on that scale). Pen is 1.4.2's own. Hammer,
+    door and relocate are recomputed here from the env's data after each sub-step, because their 1.4.2
+    versions (changed in 1.2.1, see the farama notice gymnasium-robotics prints on import) pay
+    ``+0.1 * ||palm - hammer/handle/object||``, rewarding the hand for staying *away* from the object;
+    mj_envs and DrM have ``-0.1 * ...``. Nothing else differs, so the fixed reward is 1.4.2's minus
+    ``0.2 * ||palm - object||``, times the scale.
   - ``"sparse"``: the ``*Sparse-v1`` registrations, +10 on a sub-step with success else -0.1.
-  - ``"dense_raw"``: 1.4.2's dense reward unchanged, sign error included, to compare with other users of 1.4.2.
+  - ``"dense_raw"``: 1.4.2's dense reward unchanged (sign error included, not rescaled), to compare with
+    other users of 1.4.2.
 * **Success**: ``info["success"]`` is the env's flag at the last sub-step, the state the returned frame
   shows. ``info["success_steps"]`` counts the agent steps of the episode so far whose last sub-step
   succeeded; ``info["success_frames"]`` counts every successful sub-step, which is DrM's
@@ -64,6 +67,7 @@ gym.register_envs(gymnasium_robotics)
 TASKS = ("pen", "hammer", "door", "relocate")
 REWARDS = ("dense", "sparse", "dense_raw")
 GOAL_ACHIEVED_STEPS = {"pen": 20, "hammer": 25, "door": 25, "relocate": 25}
+DRM_REWARD_SCALE = {"pen": 1 / 50, "hammer": 1 / 100, "door": 1 / 20, "relocate": 1 / 30}
 PROPRIO_DIM = 24
 _HAND_JOINTS = ("WRJ1", "THJ0")  # the first and last of the 24 hand joints, contiguous in every task's qpos
 _DRM_PROPRIO = {"pen": slice(None, -6), "hammer": slice(2, -7), "door": slice(4, -2), "relocate": slice(6, -6)}
@@ -172,6 +176,7 @@ class AdroitEnv(gym.Env):
         self._action_repeat = action_repeat
         self._size = image_size
         self._reward_fn = _FIXED_DENSE.get(name) if reward == "dense" else None
+        self._reward_scale = DRM_REWARD_SCALE[name] if reward == "dense" else 1.0
         self._proprio = self._proprio_slice(model, name)
 
         if fast_render or not msaa:
@@ -216,7 +221,7 @@ class AdroitEnv(gym.Env):
         self._success_steps += success
         info = {"success": success, "success_steps": self._success_steps, "success_frames": self._success_frames,
                 "goal_held": drm_success(self._success_frames, self.name), "proprio": self.proprioception()}
-        return self._observe(state), float(reward), False, self._frames >= self._limit, info
+        return self._observe(state), float(reward * self._reward_scale), False, self._frames >= self._limit, info
 
     def render(self, size=None):
         """The camera's view as (size, size, 3) uint8; ``size`` defaults to ``image_size``.
