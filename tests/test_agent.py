@@ -184,13 +184,36 @@ def test_a_proprio_update_trains_the_fusion_and_uses_the_next_hand_state_in_the_
         after = params(getattr(agent, name))
         moved = [k for k in after if k.startswith("fusion.") and not torch.equal(before[name][k], after[k])]
         assert len(moved) == 8, f"{name}: {moved}"
-    # Another next hand state gives another critic target, hence another update.
-    batch.next_proprio = batch.next_proprio + 1.0
-    twin.update(batch, step=10_000)
-    assert not torch.equal(params(agent.critic)["q1.0.weight"], params(twin.critic)["q1.0.weight"])
+    # The target reads the hand state m steps later and only that one; the online Q reads the one at t.
+    h, next_h = (twin.encoder(o) for o in (batch.obs, batch.next_obs))
+    z = twin.critic.trunk(h)
+
+    def target_and_q(proprio, next_proprio):
+        torch.manual_seed(7)  # the same target noise every time
+        loss, metrics = twin.critic_loss(z, batch.action, batch.reward, batch.discount, next_h, 10_000,
+                                         proprio, next_proprio)
+        return metrics["critic_target_q"], loss
+
+    target, loss = target_and_q(batch.proprio, batch.next_proprio)
+    target_other_start, loss_other_start = target_and_q(batch.proprio + 1.0, batch.next_proprio)
+    target_other_end, _ = target_and_q(batch.proprio, batch.next_proprio + 1.0)
+    assert torch.equal(target, target_other_start) and not torch.equal(loss, loss_other_start)
+    assert not torch.equal(target, target_other_end)
 
 
 def test_without_proprio_the_networks_are_drqv2s():
     agent = make()
     assert agent.actor.fusion is None and agent.critic.fusion is None
     assert not any(name.startswith("fusion") for name in agent.critic.state_dict())
+    with pytest.raises(ValueError, match="no proprioception fusion"):  # a hand state is never dropped silently
+        agent.act(np.zeros((9, 84, 84), np.uint8), 0, eval_mode=True, proprio=np.zeros(24, np.float32))
+
+
+def test_make_agent_fuses_what_the_config_asks_for():
+    from srl.agents import make_agent
+
+    for overrides, fused in ((["task=adroit/pen"], True), (["task=adroit/pen", "proprio=false"], False)):
+        agent = make_agent(load_config(SMALL + overrides), (3, 84, 84), torch.uint8, 24, "cpu")
+        assert (agent.actor.fusion is not None) == fused and (agent.critic.fusion is not None) == fused
+        if fused:
+            assert agent.actor.fusion.state_encoder[0].in_features == 24

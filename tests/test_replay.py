@@ -223,6 +223,8 @@ def test_proprioception_comes_back_at_the_start_and_the_nstep_end():
         assert batch.next_proprio[i].tolist() == [episode_id, t + steps, -(t + steps)]
     with pytest.raises(ValueError, match="pass proprio="):
         buffer.add_first(np.zeros(2, np.float32))
+    with pytest.raises(ValueError, match="stores no proprioception"):
+        ReplayBuffer(10, (2,), torch.float32, 2).add_first(np.zeros(2, np.float32), proprio=np.zeros(3, np.float32))
     # Checkpoints carry it; a buffer that expects it refuses a checkpoint without it.
     restored = ReplayBuffer(10_000, (2,), torch.float32, 2, frame_stack=3, nstep=3, discount=GAMMA, seed=5,
                             proprio_dim=3)

@@ -244,3 +244,20 @@ def test_robotics_keys_are_refused_elsewhere_with_one_sentence():
     with pytest.raises(UserError, match="proprio=true fuses Adroit's hand state; dmc/walker_walk has none"):
         load_config(["task=dmc/walker_walk", "proprio=true"])
     assert load_config(["task=adroit/hammer"]).proprio and not load_config(["task=adroit/hammer", "proprio=false"]).proprio
+    with pytest.raises(UserError, match="already holds it: pass proprio=false with obs=states"):
+        load_config(["task=adroit/hammer", "obs=states"])
+    assert load_config(["task=adroit/hammer", "obs=states", "proprio=false"]).obs == "states"
+
+
+def test_an_adroit_run_from_before_the_reward_rescale_is_not_resumed(tmp_path):
+    from srl.errors import UserError
+    from srl.train.trainer import run_directory
+
+    cfg = load_config(["task=adroit/pen", f"runs_dir={tmp_path}"])
+    run_dir = run_directory(cfg)
+    run_dir.mkdir(parents=True)
+    old = OmegaConf.to_container(cfg)
+    del old["proprio"]  # what a run of the version before the hand-state fusion and the rescale saved
+    OmegaConf.save(OmegaConf.create(old), run_dir / "config.yaml")
+    with pytest.raises(UserError, match="not yet on DrM's scale: pass experiment=<new name>"):
+        Trainer(cfg, quiet=True)._check_run_dir()

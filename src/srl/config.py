@@ -233,6 +233,9 @@ def _validate_robotics(cfg):
                                 f"{cfg.task_name}")
     if cfg.proprio and suite != "adroit":
         raise UserError(f"proprio=true fuses Adroit's hand state; {cfg.task_name} has none: drop it")
+    if cfg.proprio and cfg.obs == "states":
+        raise UserError("proprio=true fuses the hand state into pixel agents, and Adroit's state vector already "
+                        "holds it: pass proprio=false with obs=states")
     if cfg.reward == "dense_raw" and suite != "adroit":
         raise UserError("reward=dense_raw (the reward as gymnasium-robotics ships it) exists for adroit tasks only")
 

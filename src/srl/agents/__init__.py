@@ -16,11 +16,16 @@ REGISTRY = {
 }
 
 
-def make_agent(cfg, obs_shape, obs_dtype, action_dim, device, proprio_dim=0):
+def make_agent(cfg, obs_shape, obs_dtype, action_dim, device, proprio_dim=None):
+    """The agent of ``cfg.agent.name``; ``proprio_dim`` defaults to what ``cfg`` fuses (``srl.envs.proprio_dim``)."""
     name = cfg.agent.name
     if name not in REGISTRY:
         raise UserError(f"unknown agent {name!r}: choose one of {', '.join(sorted(REGISTRY))}")
     build = REGISTRY[name]
+    if proprio_dim is None:
+        from srl.envs import proprio_dim as configured
+
+        proprio_dim = configured(cfg)
     return DrQV2Agent(obs_shape, obs_dtype, action_dim, cfg, device,
                       objectives=lambda repr_dim: build(cfg, repr_dim, action_dim), proprio_dim=proprio_dim)
 

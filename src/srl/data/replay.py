@@ -92,6 +92,8 @@ class ReplayBuffer:
         # Before anything is written: a full ring would otherwise lose its oldest entry to a refused call.
         if self.proprio is not None and proprio is None:
             raise ValueError("this buffer stores proprioception: pass proprio= with every observation")
+        if self.proprio is None and proprio is not None:
+            raise ValueError("this buffer stores no proprioception: build it with proprio_dim > 0")
 
     def _write(self, obs, action, reward, position, last, terminal, proprio=None):
         slot = self.num_written % self.capacity

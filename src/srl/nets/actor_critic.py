@@ -38,6 +38,8 @@ class ProprioFusion(nn.Module):
 
 def _fused(fusion, x, proprio):
     if fusion is None:
+        if proprio is not None:
+            raise ValueError("this network has no proprioception fusion: build it with proprio_dim > 0")
         return x
     if proprio is None:
         raise ValueError("this network fuses proprioception: pass the proprio vector with the observation")

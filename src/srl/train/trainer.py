@@ -73,13 +73,16 @@ class Trainer:
             resolved = _flat(resolved)
             # A key the run's config lacks was added by a later version of srl: the run had its default.
             defaults = _flat(OmegaConf.to_container(OmegaConf.structured(Config)))
+            if self.cfg.task_name.startswith("adroit/") and "proprio" not in previous:
+                raise UserError(f"{self.run_dir} holds an Adroit run from an earlier srl, whose dense reward was "
+                                "not yet on DrM's scale: pass experiment=<new name> for a new run")
             changed = [k for k in sorted(set(previous) | set(resolved)) if k.split(".")[0] not in RESUMABLE_KEYS
                        and previous.get(k, defaults.get(k)) != resolved.get(k)]
             if changed:
                 key = changed[0]
                 raise UserError(f"{self.run_dir} already holds a run with other settings ({key}: "
-                                f"{previous.get(key)} -> {resolved.get(key)}): pass experiment=<new name> for a "
-                                "separate run, or move that directory away")
+                                f"{previous.get(key, defaults.get(key))} -> {resolved.get(key)}): pass "
+                                "experiment=<new name> for a separate run, or move that directory away")
 
     def _build(self):
         cfg = self.cfg
