@@ -60,6 +60,24 @@ class DBCConfig:
 
 
 @dataclass
+class DrMConfig:
+    """DrM's dormant-ratio mechanism (Xu et al. 2024; spec/algorithms.md 4 and 7.2), DMC defaults."""
+
+    dormant_threshold: float = 0.025  # a unit is dormant below this fraction of its layer's mean |output|
+    target_dormant_ratio: float = 0.2  # beta*: the centre of the std and lambda sigmoids, the awakening bar
+    dormant_temp: float = 10.0  # kappa of sigma(beta) = 1 / (1 + exp(-kappa (beta - beta*)))
+    target_lambda: float = 0.6  # lambda*: the most weight the expectile value gets in the critic target
+    lambda_temp: float = 50.0  # kappa_lambda of lambda(beta) = lambda* / (1 + exp(kappa_lambda (beta - beta*)))
+    lambda_mode: str = "dormant"  # dormant (DMC, Adroit: lambda(beta)) or constant (MetaWorld: lambda = lambda*)
+    expectile: float = 0.9  # tau_e of the value's expectile regression (Adroit 0.7, door 0.6)
+    perturb_interval: int = 100_000  # agent steps between perturbations
+    perturb_rate: float = 2.0  # alpha = clip(1 - rate beta, min_perturb_factor, max_perturb_factor)
+    min_perturb_factor: float = 0.2
+    max_perturb_factor: float = 1.0  # per task in DrM: DMC 0.6-1.0, MetaWorld 0.95, Adroit 0.9
+    awaken_after_seed: bool = True  # awakening only after the seed phase (DMC, Adroit; DrM's MetaWorld omits it)
+
+
+@dataclass
 class Config:
     # --- the run ---
     experiment: str = "default"  # first level of runs/<experiment>/<task>/<agent>/seed<k>/
@@ -117,6 +135,7 @@ class Config:
     agent: AgentConfig = field(default_factory=AgentConfig)
     srl: SRLConfig = field(default_factory=SRLConfig)
     dbc: DBCConfig = field(default_factory=DBCConfig)
+    drm: DrMConfig = field(default_factory=DrMConfig)
 
 
 _CHOICES = {
@@ -130,6 +149,7 @@ _CHOICES = {
     "dbc.latent": ("trunk", "head", "encoder"),
     "dbc.distance": ("l2", "l1", "huber_elementwise"),
     "dbc.model": ("deterministic", "probabilistic"),
+    "drm.lambda_mode": ("dormant", "constant"),
 }
 
 
@@ -249,6 +269,15 @@ def _validate_objectives(cfg):
     for key in ("srl.model_hidden_dim", "srl.noise_hidden_dim", "dbc.model_hidden_dim"):
         if OmegaConf.select(cfg, key) < 1:
             raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be at least 1")
+    for key in ("drm.expectile", "drm.dormant_threshold", "drm.target_dormant_ratio", "drm.target_lambda",
+                "drm.min_perturb_factor", "drm.max_perturb_factor"):
+        if not 0 <= OmegaConf.select(cfg, key) <= 1:
+            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must lie in [0, 1]")
+    if cfg.drm.min_perturb_factor > cfg.drm.max_perturb_factor:
+        raise UserError(f"drm.min_perturb_factor={cfg.drm.min_perturb_factor} exceeds drm.max_perturb_factor="
+                        f"{cfg.drm.max_perturb_factor}: lower the first or raise the second")
+    if cfg.drm.perturb_interval < 1:
+        raise UserError(f"drm.perturb_interval={cfg.drm.perturb_interval} must be at least 1 agent step")
     for key in ("srl.model_batch_size", "dbc.model_batch_size"):
         if OmegaConf.select(cfg, key) < 0:
             raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be zero (the whole batch) or more")

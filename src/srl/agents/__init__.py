@@ -1,9 +1,11 @@
 """Agents: the DrQ-v2 backbone plus the objectives a method adds. ``make_agent(cfg, ...)`` picks by name.
 
-A method is an entry of ``REGISTRY``: a function ``(cfg, repr_dim, action_dim) -> [Objective, ...]``.
+A method is an entry of ``REGISTRY``: a function ``(cfg, repr_dim, action_dim) -> [Objective, ...]``, and,
+if it changes the backbone's learning rule, of ``MECHANISMS`` too.
 """
 
 from srl.agents.dbc import DBCObjective
+from srl.agents.drm import DrMMechanism
 from srl.agents.drqv2 import DrQV2Agent
 from srl.agents.objective import Encoded, Objective
 from srl.agents.srl import SRLObjective
@@ -13,6 +15,11 @@ REGISTRY = {
     "drqv2": lambda cfg, repr_dim, action_dim: [],
     "srl": lambda cfg, repr_dim, action_dim: [SRLObjective(cfg, repr_dim, action_dim)],
     "dbc": lambda cfg, repr_dim, action_dim: [DBCObjective(cfg, repr_dim, action_dim)],
+    "drm": lambda cfg, repr_dim, action_dim: [],
+}
+# Methods that change the backbone's learning rule: (cfg, repr_dim, proprio_dim) -> Mechanism.
+MECHANISMS = {
+    "drm": lambda cfg, repr_dim, proprio_dim: DrMMechanism(cfg, repr_dim, proprio_dim),
 }
 
 
@@ -26,8 +33,11 @@ def make_agent(cfg, obs_shape, obs_dtype, action_dim, device, proprio_dim=None):
         from srl.envs import proprio_dim as configured
 
         proprio_dim = configured(cfg)
+    mechanism = MECHANISMS.get(name)
     return DrQV2Agent(obs_shape, obs_dtype, action_dim, cfg, device,
-                      objectives=lambda repr_dim: build(cfg, repr_dim, action_dim), proprio_dim=proprio_dim)
+                      objectives=lambda repr_dim: build(cfg, repr_dim, action_dim), proprio_dim=proprio_dim,
+                      mechanism=None if mechanism is None else lambda repr_dim: mechanism(cfg, repr_dim, proprio_dim))
 
 
-__all__ = ["DBCObjective", "DrQV2Agent", "Encoded", "Objective", "REGISTRY", "SRLObjective", "make_agent"]
+__all__ = ["DBCObjective", "DrMMechanism", "DrQV2Agent", "Encoded", "MECHANISMS", "Objective", "REGISTRY",
+           "SRLObjective", "make_agent"]

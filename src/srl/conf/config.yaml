@@ -70,3 +70,16 @@ dbc:
   model: probabilistic
   model_hidden_dim: 512
   model_batch_size: 0
+drm:
+  dormant_threshold: 0.025
+  target_dormant_ratio: 0.2
+  dormant_temp: 10.0
+  target_lambda: 0.6
+  lambda_temp: 50.0
+  lambda_mode: dormant
+  expectile: 0.9
+  perturb_interval: 100000
+  perturb_rate: 2.0
+  min_perturb_factor: 0.2
+  max_perturb_factor: 1.0
+  awaken_after_seed: true

@@ -105,3 +105,17 @@ class Critic(nn.Module):
         """Q_1, Q_2 of the trunk feature z = trunk(h), fused with the proprioception first if the critic has it."""
         za = torch.cat([_fused(self.fusion, z, proprio), action], dim=-1)
         return self.q1(za), self.q2(za)
+
+
+class ValueNet(nn.Module):
+    """DrM's value predictor V_psi(h): a trunk of its own (fused with the proprioception, if any), then an MLP."""
+
+    def __init__(self, repr_dim, feature_dim, hidden_dim, proprio_dim=0):
+        super().__init__()
+        self.trunk = trunk(repr_dim, feature_dim)
+        self.fusion = ProprioFusion(proprio_dim, feature_dim, hidden_dim) if proprio_dim else None
+        self.value = mlp(feature_dim, hidden_dim, 1)
+        self.apply(weight_init)
+
+    def forward(self, h, proprio=None):
+        return self.value(_fused(self.fusion, self.trunk(h), proprio))

@@ -1,0 +1,165 @@
+"""DrM as a mechanism of the backbone: its hooks against hand computations, and a short run."""
+
+import copy
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from srl.agents import DrMMechanism, DrQV2Agent, make_agent
+from srl.agents.dormant import DormantMonitor, dormant_std, target_lambda
+from srl.agents.mechanism import Mechanism
+from srl.config import load_config
+from srl.data.augment import random_shift
+from srl.data.replay import Batch
+from srl.train import checkpoint
+from srl.train.trainer import Trainer
+
+SMALL = ["hidden_dim=32", "feature_dim=16"]
+
+
+def drm_agent(overrides=(), seed=0, obs_shape=(9, 84, 84)):
+    torch.manual_seed(seed)
+    return make_agent(load_config(SMALL + ["agent=drm", *overrides]), obs_shape, torch.uint8, 3, "cpu")
+
+
+def batch(seed=1, size=8):
+    g = torch.Generator().manual_seed(seed)
+    obs = lambda: torch.randint(0, 256, (size, 9, 84, 84), dtype=torch.uint8, generator=g)  # noqa: E731
+    return Batch(obs=obs(), action=torch.rand(size, 3, generator=g) * 2 - 1, reward=torch.rand(size, 1, generator=g),
+                 discount=torch.full((size, 1), 0.99 ** 3), next_obs=obs())
+
+
+def test_a_mechanism_with_default_hooks_leaves_the_backbone_bit_for_bit():
+    cfg = load_config(SMALL)
+    torch.manual_seed(0)
+    plain = DrQV2Agent((9, 84, 84), torch.uint8, 3, cfg, "cpu")
+    torch.manual_seed(0)
+    hooked = DrQV2Agent((9, 84, 84), torch.uint8, 3, cfg, "cpu", mechanism=Mechanism())
+    for step in (10_000, 10_002):
+        torch.manual_seed(step)
+        a = plain.update(batch(step), step)
+        torch.manual_seed(step)
+        b = hooked.update(batch(step), step)
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    for name in ("encoder", "actor", "critic", "critic_target"):
+        for (key, x), y in zip(getattr(plain, name).state_dict().items(), getattr(hooked, name).state_dict().values()):
+            assert torch.equal(x, y), f"{name}.{key}"
+
+
+def test_beta_comes_from_the_updates_actor_forward_and_sets_the_std():
+    agent = drm_agent()
+    mechanism = agent.mechanism
+    assert float(mechanism.beta) == 1.0 and agent.std(0) == pytest.approx(dormant_std(1.0))
+    b = batch()
+    twin = copy.deepcopy(agent)
+    torch.manual_seed(5)
+    metrics = agent.update(copy.deepcopy(b), 10_000)
+    # By hand: the actor's Linear outputs on sg(E(aug s)) with the same augmentation draw.
+    torch.manual_seed(5)
+    h = twin.encoder(random_shift(b.obs))
+    monitor = DormantMonitor(twin.actor)
+    with monitor.recording():
+        twin.actor(h.detach(), 1.0)
+    assert metrics["actor_dormant_ratio"].item() == pytest.approx(monitor.ratio())
+    beta = float(agent.mechanism.beta)
+    # A fresh actor has few dormant units: beta < beta* past the seed phase awakens it at once, and the
+    # schedule restarts from its start.
+    assert beta < 0.2 and int(agent.mechanism.awaken_step) == 10_000
+    assert agent.std(10_000) == pytest.approx(max(dormant_std(beta), agent.stddev(0)))
+    assert metrics["drm_lambda"].item() == pytest.approx(target_lambda(beta, 0.6))
+
+
+def test_awakening_restarts_the_schedule_and_takes_the_larger_std():
+    agent = drm_agent(["stddev_schedule=linear(1.0,0.1,1000)", "num_seed_frames=4000"])
+    mechanism = agent.mechanism
+    mechanism.monitor.ratio = lambda: 0.1  # below beta* = 0.2
+    mechanism.after_actor_forward(agent, 1500)  # still in the seed phase (2000 agent steps): no awakening
+    assert int(mechanism.awaken_step) == -1 and agent.std(1500) == pytest.approx(dormant_std(0.1))
+    mechanism.after_actor_forward(agent, 2500)
+    assert int(mechanism.awaken_step) == 2500
+    assert agent.std(2500) == pytest.approx(1.0)  # the schedule restarts at 1.0 on awakening
+    assert agent.std(3000) == pytest.approx(max(dormant_std(0.1), 1.0 - 0.9 * 500 / 1000))
+    assert agent.std(10_000) == pytest.approx(dormant_std(0.1))  # past the schedule: sigma(beta) = 0.27 > 0.1
+    mechanism.monitor.ratio = lambda: 0.5
+    mechanism.after_actor_forward(agent, 4000)
+    assert int(mechanism.awaken_step) == 2500  # awakening happens once
+    metaworld = drm_agent(["drm.awaken_after_seed=false", "num_seed_frames=4000"]).mechanism
+    metaworld.monitor.ratio = lambda: 0.1
+    metaworld.after_actor_forward(None, 100)
+    assert int(metaworld.awaken_step) == 100
+
+
+@pytest.mark.parametrize("mode", ["dormant", "constant"])
+def test_the_critic_target_blends_the_expectile_value_in(mode):
+    agent = drm_agent([f"drm.lambda_mode={mode}", "drm.target_lambda=0.5"])
+    agent.mechanism.beta.fill_(0.15)
+    lam = 0.5 if mode == "constant" else target_lambda(0.15, 0.5)
+    b = batch()
+    h = agent.encoder(b.obs)
+    next_h = agent.encoder(b.next_obs).detach()
+    torch.manual_seed(9)
+    _, metrics = agent.critic_loss(agent.critic.trunk(h), b.action, b.reward, b.discount, next_h, 10_000)
+    torch.manual_seed(9)
+    with torch.no_grad():
+        next_action = agent.actor(next_h, agent.std(10_000)).sample(clip=0.3)
+        q1, q2 = agent.critic_target(next_h, next_action)
+        value = agent.mechanism.value(next_h)
+    by_hand = b.reward + b.discount * (lam * value + (1 - lam) * torch.min(q1, q2))
+    assert metrics["critic_target_q"].item() == pytest.approx(by_hand.mean().item(), rel=1e-6)
+
+
+def test_the_value_loss_is_the_expectile_loss_and_trains_only_v():
+    agent = drm_agent(["drm.expectile=0.7"])
+    b = batch()
+    h = agent.encoder(b.obs)
+    z = agent.critic.trunk(h)
+    from srl.agents.objective import Encoded
+
+    loss, _ = agent.mechanism.loss(agent, Encoded(h=h, trunk=z), b, 10_000)
+    with torch.no_grad():
+        u = agent.mechanism.value(h) - torch.min(*agent.critic.heads(z, b.action))
+        by_hand = (torch.where(u < 0, 0.7, 0.3) * u ** 2).mean()
+    assert loss.item() == pytest.approx(by_hand.item(), rel=1e-6)
+    others = [*agent.encoder.parameters(), *agent.critic.parameters()]
+    assert all(g is None for g in torch.autograd.grad(loss, others, allow_unused=True, retain_graph=True))
+    assert all(g is not None for g in torch.autograd.grad(loss, list(agent.mechanism.value.parameters())))
+
+
+def test_perturbation_every_interval_shrinks_linear_layers_and_clears_adam():
+    agent = drm_agent(["drm.perturb_interval=100", "drm.max_perturb_factor=0.9"])
+    agent.update(batch(), 98)  # fills Adam's moments
+    assert agent.critic_opt.state and agent.mechanism.optimizer.state
+    agent.mechanism.beta.fill_(0.3)  # alpha = clip(1 - 0.6, 0.2, 0.9) = 0.4
+    before = {name: copy.deepcopy(getattr(agent, name).state_dict()) for name in ("encoder", "actor", "critic")}
+    metrics = agent.mechanism.before_update(agent, 100)
+    assert metrics["drm_perturb_factor"].item() == pytest.approx(0.4)
+    assert not agent.critic_opt.state and not agent.encoder_opt.state and not agent.mechanism.optimizer.state
+    for key, value in agent.critic.state_dict().items():
+        if key.endswith("bias") and "trunk.1" not in key:  # Linear biases shrink by alpha exactly
+            torch.testing.assert_close(value, 0.4 * before["critic"][key])
+    assert all(torch.equal(v, before["encoder"][k]) for k, v in agent.encoder.state_dict().items())  # convs only
+    assert torch.equal(agent.actor.trunk[1].weight, before["actor"]["trunk.1.weight"])  # LayerNorm untouched
+    assert not torch.equal(agent.actor.trunk[0].weight, before["actor"]["trunk.0.weight"])
+    assert agent.mechanism.before_update(agent, 150) == {}  # only at multiples of the interval
+
+
+def test_drm_trains_a_few_hundred_frames_from_pixels_and_restores(tiny):
+    run_dir = Trainer(load_config(tiny + ["agent=drm", "num_train_frames=400"]), quiet=True).run()
+    with open(run_dir / "train.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    ratios = [float(r["actor_dormant_ratio"]) for r in rows if r.get("actor_dormant_ratio")]
+    assert ratios and all(0.0 <= r <= 1.0 for r in ratios)
+    assert all(np.isfinite(float(r["drm_value_loss"])) for r in rows if r.get("drm_value_loss"))
+    state = checkpoint.load(run_dir / "checkpoint.pt")
+    assert {"beta", "awaken_step"} <= set(state["agent"]["mechanism"]) and "value_opt" in state["agent"]
+    assert 0.0 <= float(state["agent"]["mechanism"]["beta"]) <= 1.0
+    # The restored agent carries the mechanism's state: the std it explores with is the run's.
+    trainer = Trainer(load_config(tiny + ["agent=drm", "num_train_frames=400"]), quiet=True)
+    trainer._build()
+    trainer._restore(state)
+    assert isinstance(trainer.agent.mechanism, DrMMechanism)
+    assert float(trainer.agent.mechanism.beta) == float(state["agent"]["mechanism"]["beta"])
+    trainer.train_env.close()
+    trainer.eval_env.close()
