@@ -1,4 +1,4 @@
-"""Benchmark the SRL and DBC updates against the DrQ-v2 update, measured side by side in one run.
+"""Benchmark the SRL, DBC and DrM updates against the DrQ-v2 update, measured side by side in one run.
 
     python benchmarks/bench_objectives.py [--batch-size 256] [--repeats 10] [--precision fp32]
 
@@ -8,8 +8,10 @@ observation), as the trainer samples it. Rounds interleave the three agents; the
 rounds is kept (the median is printed too) and each objective is reported as a ratio to DrQ-v2.
 Extra options are passed on as overrides, e.g. ``srl.model_batch_size=0`` or ``srl.latent=head``.
 
-Target: SRL <= 1.15x DrQ-v2 (the pairs reuse the batch's latents; the latent model and f_theta are small MLPs;
-the only extra encoder work is the no-grad pass over the latent model's srl.model_batch_size next frames).
+Targets: SRL <= 1.15x DrQ-v2 (the pairs reuse the batch's latents; the latent model and f_theta are small MLPs;
+the only extra encoder work is the no-grad pass over the latent model's srl.model_batch_size next frames);
+DrM <= 1.1x (the dormant ratio reuses the actor's forward; the value net's trunk is the extra work). The
+timed step is not a multiple of DrM's perturbation interval, whose rare resets are not part of the cost.
 """
 
 import argparse
@@ -23,8 +25,8 @@ from srl.data.replay import Batch
 
 OBS_SHAPE = (9, 84, 84)
 ACTION_DIM = 6
-STEP = 10_000_000  # past the stddev schedule
-AGENTS = ("drqv2", "srl", "dbc")
+STEP = 10_000_002  # past the stddev schedule, and not a perturbation step of DrM
+AGENTS = ("drqv2", "srl", "dbc", "drm")
 
 
 def make_batch(batch_size, window, generator):
@@ -78,7 +80,7 @@ def main():
           f"{'x'.join(map(str, OBS_SHAPE))} uint8, {args.precision}, best of {args.repeats} interleaved rounds"
           + (f"; overrides: {' '.join(args.overrides)}" if args.overrides else ""))
     print(f"{'update':<10}{'best ms':>10}{'median ms':>11}{'/ drqv2':>10}{'target':>9}")
-    targets = {"srl": "<= 1.15"}
+    targets = {"srl": "<= 1.15", "drm": "<= 1.1"}
     for name in AGENTS:
         print(f"{name:<10}{best[name] * 1e3:>10.1f}{median[name] * 1e3:>11.1f}{best[name] / best['drqv2']:>10.3f}"
               f"{targets.get(name, ''):>9}")

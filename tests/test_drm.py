@@ -163,3 +163,39 @@ def test_drm_trains_a_few_hundred_frames_from_pixels_and_restores(tiny):
     assert float(trainer.agent.mechanism.beta) == float(state["agent"]["mechanism"]["beta"])
     trainer.train_env.close()
     trainer.eval_env.close()
+
+
+def test_metaworld_drm_has_dropout_layernorm_q_heads_active_in_the_target():
+    cfg = load_config(SMALL + ["agent=drm", "task=metaworld/pick-place"])
+    assert cfg.drm.lambda_mode == "constant" and cfg.drm.max_perturb_factor == 0.95
+    torch.manual_seed(0)
+    agent = make_agent(cfg, (9, 84, 84), torch.uint8, 4, "cpu")
+    kinds = [type(m).__name__ for m in agent.critic.q1]
+    assert kinds == ["Linear", "Dropout", "LayerNorm", "ReLU", "Linear", "Dropout", "LayerNorm", "ReLU", "Linear"]
+    z, action = torch.randn(16, 16), torch.rand(16, 4)
+    with torch.no_grad():  # dropout is on in the target copy too, as in DrM
+        assert not torch.equal(agent.critic_target.heads(z, action)[0], agent.critic_target.heads(z, action)[0])
+    plain = make_agent(load_config(SMALL + ["agent=srl", "task=metaworld/pick-place"]), (9, 84, 84), torch.uint8,
+                       4, "cpu")
+    assert [type(m).__name__ for m in plain.critic.q1].count("Dropout") == 0  # DrM's heads are DrM's only
+
+
+def test_another_methods_section_does_not_block_a_resume(tmp_path):
+    from omegaconf import OmegaConf
+
+    from srl.errors import UserError
+    from srl.train.trainer import run_directory
+
+    cfg = load_config(["agent=srl", "task=metaworld/pick-place", f"runs_dir={tmp_path}"])
+    run_dir = run_directory(cfg)
+    run_dir.mkdir(parents=True)
+    old = OmegaConf.to_container(cfg)
+    del old["drm"]  # a run saved before DrM's section existed (its defaults differ from the preset's)
+    OmegaConf.save(OmegaConf.create(old), run_dir / "config.yaml")
+    Trainer(cfg, quiet=True)._check_run_dir()  # srl's run does not read drm.*
+    drm = load_config(["agent=drm", "task=metaworld/pick-place", f"runs_dir={tmp_path}"])
+    (run_directory(drm)).mkdir(parents=True)
+    old["agent"]["name"] = "drm"
+    OmegaConf.save(OmegaConf.create(old), run_directory(drm) / "config.yaml")
+    with pytest.raises(UserError, match="drm.awaken_after_seed: True -> False"):
+        Trainer(drm, quiet=True)._check_run_dir()

@@ -75,6 +75,7 @@ class DrMConfig:
     min_perturb_factor: float = 0.2
     max_perturb_factor: float = 1.0  # per task in DrM: DMC 0.6-1.0, MetaWorld 0.95, Adroit 0.9
     awaken_after_seed: bool = True  # awakening only after the seed phase (DMC, Adroit; DrM's MetaWorld omits it)
+    critic_head: str = "mlp"  # mlp (DrQ-v2's) or dropout_layernorm (DrM's MetaWorld Q heads)
 
 
 @dataclass
@@ -150,6 +151,7 @@ _CHOICES = {
     "dbc.distance": ("l2", "l1", "huber_elementwise"),
     "dbc.model": ("deterministic", "probabilistic"),
     "drm.lambda_mode": ("dormant", "constant"),
+    "drm.critic_head": ("mlp", "dropout_layernorm"),
 }
 
 

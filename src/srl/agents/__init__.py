@@ -36,7 +36,8 @@ def make_agent(cfg, obs_shape, obs_dtype, action_dim, device, proprio_dim=None):
     mechanism = MECHANISMS.get(name)
     return DrQV2Agent(obs_shape, obs_dtype, action_dim, cfg, device,
                       objectives=lambda repr_dim: build(cfg, repr_dim, action_dim), proprio_dim=proprio_dim,
-                      mechanism=None if mechanism is None else lambda repr_dim: mechanism(cfg, repr_dim, proprio_dim))
+                      mechanism=None if mechanism is None else lambda repr_dim: mechanism(cfg, repr_dim, proprio_dim),
+                      critic_head=cfg.drm.critic_head if name == "drm" else "mlp")
 
 
 __all__ = ["DBCObjective", "DrMMechanism", "DrQV2Agent", "Encoded", "MECHANISMS", "Objective", "REGISTRY",

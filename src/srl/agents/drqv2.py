@@ -33,7 +33,7 @@ class DrQV2Agent:
     ``mechanism``: a Mechanism, or such a function, or None for the plain backbone."""
 
     def __init__(self, obs_shape, obs_dtype, action_dim, cfg, device, objectives=(), proprio_dim=0,
-                 mechanism=None):
+                 mechanism=None, critic_head="mlp"):
         self.device = torch.device(device)
         self.stddev = parse_schedule(cfg.stddev_schedule)
         self.stddev_clip = cfg.stddev_clip
@@ -43,7 +43,8 @@ class DrQV2Agent:
         repr_dim = self.encoder.repr_dim
         self.proprio_dim = proprio_dim
         self.actor = Actor(repr_dim, action_dim, cfg.feature_dim, cfg.hidden_dim, proprio_dim).to(self.device)
-        self.critic = Critic(repr_dim, action_dim, cfg.feature_dim, cfg.hidden_dim, proprio_dim).to(self.device)
+        self.critic = Critic(repr_dim, action_dim, cfg.feature_dim, cfg.hidden_dim, proprio_dim,
+                             critic_head).to(self.device)
         self.critic_target = copy.deepcopy(self.critic)
         self.critic_target.requires_grad_(False)
         if callable(objectives):

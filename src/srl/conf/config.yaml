@@ -83,3 +83,4 @@ drm:
   min_perturb_factor: 0.2
   max_perturb_factor: 1.0
   awaken_after_seed: true
+  critic_head: mlp

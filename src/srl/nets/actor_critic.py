@@ -22,6 +22,16 @@ def mlp(in_dim, hidden_dim, out_dim):
                          nn.Linear(hidden_dim, out_dim))
 
 
+def mlp_dropout_layernorm(in_dim, hidden_dim, out_dim, dropout=0.01):
+    """DrM's MetaWorld Q head (spec 4.6): Dropout(0.01) and LayerNorm after each hidden Linear."""
+    return nn.Sequential(nn.Linear(in_dim, hidden_dim), nn.Dropout(dropout), nn.LayerNorm(hidden_dim),
+                         nn.ReLU(inplace=True), nn.Linear(hidden_dim, hidden_dim), nn.Dropout(dropout),
+                         nn.LayerNorm(hidden_dim), nn.ReLU(inplace=True), nn.Linear(hidden_dim, out_dim))
+
+
+CRITIC_HEADS = {"mlp": mlp, "dropout_layernorm": mlp_dropout_layernorm}
+
+
 class ProprioFusion(nn.Module):
     """DrM's Adroit fusion: f = Fusion(x + StateEncoder(q)) for a trunk feature x and a proprioceptive q."""
 
@@ -90,12 +100,15 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    def __init__(self, repr_dim, action_dim, feature_dim, hidden_dim, proprio_dim=0):
+    """``head``: ``mlp`` (DrQ-v2's) or ``dropout_layernorm`` (DrM's MetaWorld heads; the modules stay in train
+    mode, target copy included, so dropout is active in the target as in DrM)."""
+
+    def __init__(self, repr_dim, action_dim, feature_dim, hidden_dim, proprio_dim=0, head="mlp"):
         super().__init__()
         self.trunk = trunk(repr_dim, feature_dim)
         self.fusion = ProprioFusion(proprio_dim, feature_dim, hidden_dim) if proprio_dim else None
-        self.q1 = mlp(feature_dim + action_dim, hidden_dim, 1)
-        self.q2 = mlp(feature_dim + action_dim, hidden_dim, 1)
+        self.q1 = CRITIC_HEADS[head](feature_dim + action_dim, hidden_dim, 1)
+        self.q2 = CRITIC_HEADS[head](feature_dim + action_dim, hidden_dim, 1)
         self.apply(weight_init)
 
     def forward(self, h, action, proprio=None):

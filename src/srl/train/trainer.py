@@ -29,6 +29,7 @@ EVAL_SEED_OFFSET = 10_000  # evaluation episodes start from other initial states
 # Keys that may change between a run and its resumption without making it another run.
 RESUMABLE_KEYS = {"num_train_frames", "device", "replay_device", "save_video", "use_tb", "save_checkpoint",
                   "checkpoint_every_frames", "runs_dir", "num_eval_episodes", "eval_every_frames"}
+AGENT_SECTIONS = {"srl", "dbc", "drm"}  # config sections read by one agent only
 
 
 def _flat(tree, prefix=""):
@@ -76,7 +77,9 @@ class Trainer:
             if self.cfg.task_name.startswith("adroit/") and "proprio" not in previous:
                 raise UserError(f"{self.run_dir} holds an Adroit run from an earlier srl, whose dense reward was "
                                 "not yet on DrM's scale: pass experiment=<new name> for a new run")
-            changed = [k for k in sorted(set(previous) | set(resolved)) if k.split(".")[0] not in RESUMABLE_KEYS
+            # Another method's section (srl.*, dbc.*, drm.*) does not change this run.
+            ignored = RESUMABLE_KEYS | (AGENT_SECTIONS - {self.cfg.agent.name})
+            changed = [k for k in sorted(set(previous) | set(resolved)) if k.split(".")[0] not in ignored
                        and previous.get(k, defaults.get(k)) != resolved.get(k)]
             if changed:
                 key = changed[0]

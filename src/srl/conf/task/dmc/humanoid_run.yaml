@@ -5,3 +5,5 @@ num_train_frames: 30100000
 stddev_schedule: 'linear(1.0,0.1,2000000)'
 lr: 8e-5
 feature_dim: 100
+drm:  # DrM's per-task perturbation bound (spec 7.2); read by agent=drm only
+  max_perturb_factor: 0.6
