@@ -51,7 +51,7 @@ def test_a_mechanism_with_default_hooks_leaves_the_backbone_bit_for_bit():
 def test_beta_comes_from_the_updates_actor_forward_and_sets_the_std():
     agent = drm_agent()
     mechanism = agent.mechanism
-    assert float(mechanism.beta) == 1.0 and agent.std(0) == pytest.approx(dormant_std(1.0))
+    assert float(mechanism.beta) == 1.0 and agent.std(0) == pytest.approx(0.8 * dormant_std(1.0))  # DrM's DMC 0.8
     b = batch()
     twin = copy.deepcopy(agent)
     torch.manual_seed(5)
@@ -67,12 +67,12 @@ def test_beta_comes_from_the_updates_actor_forward_and_sets_the_std():
     # A fresh actor has few dormant units: beta < beta* past the seed phase awakens it at once, and the
     # schedule restarts from its start.
     assert beta < 0.2 and int(agent.mechanism.awaken_step) == 10_000
-    assert agent.std(10_000) == pytest.approx(max(dormant_std(beta), agent.stddev(0)))
+    assert agent.std(10_000) == pytest.approx(max(0.8 * dormant_std(beta), agent.stddev(0)))
     assert metrics["drm_lambda"].item() == pytest.approx(target_lambda(beta, 0.6))
 
 
 def test_awakening_restarts_the_schedule_and_takes_the_larger_std():
-    agent = drm_agent(["stddev_schedule=linear(1.0,0.1,1000)", "num_seed_frames=4000"])
+    agent = drm_agent(["stddev_schedule=linear(1.0,0.1,1000)", "num_seed_frames=4000", "drm.dormant_std_scale=1"])
     mechanism = agent.mechanism
     mechanism.monitor.ratio = lambda: 0.1  # below beta* = 0.2
     mechanism.after_actor_forward(agent, 1500)  # still in the seed phase (2000 agent steps): no awakening
@@ -95,6 +95,7 @@ def test_awakening_restarts_the_schedule_and_takes_the_larger_std():
 def test_the_critic_target_blends_the_expectile_value_in(mode):
     agent = drm_agent([f"drm.lambda_mode={mode}", "drm.target_lambda=0.5"])
     agent.mechanism.beta.fill_(0.15)
+    agent.mechanism._sync_from_buffers()
     lam = 0.5 if mode == "constant" else target_lambda(0.15, 0.5)
     b = batch()
     h = agent.encoder(b.obs)
@@ -110,28 +111,32 @@ def test_the_critic_target_blends_the_expectile_value_in(mode):
     assert metrics["critic_target_q"].item() == pytest.approx(by_hand.mean().item(), rel=1e-6)
 
 
-def test_the_value_loss_is_the_expectile_loss_and_trains_only_v():
+def test_the_value_step_is_the_expectile_loss_and_trains_only_v():
+    from srl.agents.objective import Encoded
+
     agent = drm_agent(["drm.expectile=0.7"])
     b = batch()
     h = agent.encoder(b.obs)
     z = agent.critic.trunk(h)
-    from srl.agents.objective import Encoded
-
-    loss, _ = agent.mechanism.loss(agent, Encoded(h=h, trunk=z), b, 10_000)
     with torch.no_grad():
         u = agent.mechanism.value(h) - torch.min(*agent.critic.heads(z, b.action))
         by_hand = (torch.where(u < 0, 0.7, 0.3) * u ** 2).mean()
-    assert loss.item() == pytest.approx(by_hand.item(), rel=1e-6)
-    others = [*agent.encoder.parameters(), *agent.critic.parameters()]
-    assert all(g is None for g in torch.autograd.grad(loss, others, allow_unused=True, retain_graph=True))
-    assert all(g is not None for g in torch.autograd.grad(loss, list(agent.mechanism.value.parameters())))
+    before = {name: copy.deepcopy(getattr(agent, name).state_dict()) for name in ("encoder", "critic")}
+    value_before = copy.deepcopy(agent.mechanism.value.state_dict())
+    metrics = agent.mechanism.update(agent, Encoded(h=h, trunk=z), b, 10_000)
+    assert metrics["drm_value_loss"].item() == pytest.approx(by_hand.item(), rel=1e-6)
+    assert all(not torch.equal(v, value_before[k]) for k, v in agent.mechanism.value.state_dict().items())
+    for name in ("encoder", "critic"):  # V's step reaches nothing else, not even as a gradient
+        module = getattr(agent, name)
+        assert all(torch.equal(v, before[name][k]) for k, v in module.state_dict().items())
+        assert all(p.grad is None for p in module.parameters())
 
 
 def test_perturbation_every_interval_shrinks_linear_layers_and_clears_adam():
     agent = drm_agent(["drm.perturb_interval=100", "drm.max_perturb_factor=0.9"])
     agent.update(batch(), 98)  # fills Adam's moments
     assert agent.critic_opt.state and agent.mechanism.optimizer.state
-    agent.mechanism.beta.fill_(0.3)  # alpha = clip(1 - 0.6, 0.2, 0.9) = 0.4
+    agent.mechanism.load_state_dict({**agent.mechanism.state_dict(), "beta": torch.tensor(0.3)})  # alpha = 0.4
     before = {name: copy.deepcopy(getattr(agent, name).state_dict()) for name in ("encoder", "actor", "critic")}
     metrics = agent.mechanism.before_update(agent, 100)
     assert metrics["drm_perturb_factor"].item() == pytest.approx(0.4)
@@ -146,17 +151,22 @@ def test_perturbation_every_interval_shrinks_linear_layers_and_clears_adam():
 
 
 def test_drm_trains_a_few_hundred_frames_from_pixels_and_restores(tiny):
-    run_dir = Trainer(load_config(tiny + ["agent=drm", "num_train_frames=400"]), quiet=True).run()
+    run_dir = Trainer(load_config(tiny + ["agent=drm", "num_train_frames=400", "drm.perturb_interval=60"]),
+                      quiet=True).run()
     with open(run_dir / "train.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     ratios = [float(r["actor_dormant_ratio"]) for r in rows if r.get("actor_dormant_ratio")]
     assert ratios and all(0.0 <= r <= 1.0 for r in ratios)
+    # Perturbations at steps 60, 120, 180: their factor is averaged over the updates that made one only.
+    factors = [float(r["drm_perturb_factor"]) for r in rows if r.get("drm_perturb_factor")]
+    assert len(factors) >= 2 and all(0.2 <= f <= 1.0 for f in factors)
     assert all(np.isfinite(float(r["drm_value_loss"])) for r in rows if r.get("drm_value_loss"))
     state = checkpoint.load(run_dir / "checkpoint.pt")
     assert {"beta", "awaken_step"} <= set(state["agent"]["mechanism"]) and "value_opt" in state["agent"]
     assert 0.0 <= float(state["agent"]["mechanism"]["beta"]) <= 1.0
     # The restored agent carries the mechanism's state: the std it explores with is the run's.
-    trainer = Trainer(load_config(tiny + ["agent=drm", "num_train_frames=400"]), quiet=True)
+    trainer = Trainer(load_config(tiny + ["agent=drm", "num_train_frames=400", "drm.perturb_interval=60"]),
+                      quiet=True)
     trainer._build()
     trainer._restore(state)
     assert isinstance(trainer.agent.mechanism, DrMMechanism)

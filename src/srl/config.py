@@ -65,7 +65,8 @@ class DrMConfig:
 
     dormant_threshold: float = 0.025  # a unit is dormant below this fraction of its layer's mean |output|
     target_dormant_ratio: float = 0.2  # beta*: the centre of the std and lambda sigmoids, the awakening bar
-    dormant_temp: float = 10.0  # kappa of sigma(beta) = 1 / (1 + exp(-kappa (beta - beta*)))
+    dormant_temp: float = 10.0  # kappa of sigma(beta) = c / (1 + exp(-kappa (beta - beta*)))
+    dormant_std_scale: float = 0.8  # c: DrM's DMC agent has 0.8, its MetaWorld and Adroit agents 1
     target_lambda: float = 0.6  # lambda*: the most weight the expectile value gets in the critic target
     lambda_temp: float = 50.0  # kappa_lambda of lambda(beta) = lambda* / (1 + exp(kappa_lambda (beta - beta*)))
     lambda_mode: str = "dormant"  # dormant (DMC, Adroit: lambda(beta)) or constant (MetaWorld: lambda = lambda*)
@@ -271,7 +272,7 @@ def _validate_objectives(cfg):
     for key in ("srl.model_hidden_dim", "srl.noise_hidden_dim", "dbc.model_hidden_dim"):
         if OmegaConf.select(cfg, key) < 1:
             raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be at least 1")
-    for key in ("drm.expectile", "drm.dormant_threshold", "drm.target_dormant_ratio", "drm.target_lambda",
+    for key in ("drm.expectile", "drm.dormant_threshold", "drm.dormant_std_scale", "drm.target_dormant_ratio", "drm.target_lambda",
                 "drm.min_perturb_factor", "drm.max_perturb_factor"):
         if not 0 <= OmegaConf.select(cfg, key) <= 1:
             raise UserError(f"{key}={OmegaConf.select(cfg, key)} must lie in [0, 1]")

@@ -6,10 +6,11 @@ hook-based monitor, so that the DrM mechanism of the backbone can be written nex
     alpha   = clip(1 - rate beta, alpha_min, alpha_max)                         perturbation factor
     theta  <- alpha theta + (1 - alpha) theta_fresh                             Linear layers only
     sigma(beta)  = 1 / (1 + exp(-kappa (beta - beta*)))                         dormant-guided exploration std
+                                                                                (DrM scales it by 0.8 on DMC)
     lambda(beta) = lambda* / (1 + exp(kappa_lambda (beta - beta*)))             weight of V in the critic target
     L_V     = mean( |tau_e - 1[u > 0]| u^2 ),  u = V(sg h) - min_k Q_k(sg h, a)   expectile regression
 
-Not yet wired into the backbone (groundwork for the baselines issue).
+DrM's mechanism (srl/agents/drm.py) is built from these.
 """
 
 import contextlib

@@ -131,6 +131,7 @@ class DrQV2Agent:
                 with mechanism.actor_recording():
                     actor_mean = self.actor(h.detach(), 1.0, batch.proprio).mean
                 metrics.update(mechanism.after_actor_forward(self, step))
+                metrics.update(mechanism.update(self, Encoded(h=h, trunk=z), batch, step))
             critic_loss, critic_metrics = self.critic_loss(z, batch.action, batch.reward, batch.discount, next_h,
                                                            step, batch.proprio, batch.next_proprio)
             metrics.update(critic_metrics)
@@ -140,15 +141,8 @@ class DrQV2Agent:
                 objective_loss, objective_metrics = objective.loss(self, encoded, batch, step)
                 loss = loss + objective_loss
                 metrics.update(objective_metrics)
-            if mechanism is not None:
-                mechanism_loss, mechanism_metrics = mechanism.loss(self, encoded, batch, step)
-                if mechanism_loss is not None:
-                    loss = loss + mechanism_loss
-                metrics.update(mechanism_metrics)
 
         optimizers = [self.encoder_opt, self.critic_opt] + ([self.objective_opt] if self.objective_opt else [])
-        if mechanism is not None:
-            optimizers += list(mechanism.optimizers().values())
         for optimizer in optimizers:
             optimizer.zero_grad(set_to_none=True)
         loss.backward()

@@ -7,8 +7,8 @@ its losses, as DrM does: how much it explores, what the critic's target is, when
     before_update(agent, step)               (perturb the networks, once every so many steps)
     encode the batch;  with actor_recording(): actor(sg h)   (the one actor forward of the update)
     after_actor_forward(agent, step)          (read what that forward showed, e.g. the dormant ratio)
+    update(agent, encoded, batch, step)       (step the mechanism's own networks, on sg h, before the critic)
     critic loss, whose target's bootstrap value is target_value(agent, next_h, next_proprio, min_k Qbar_k)
-    loss(agent, encoded, batch, step)         (the mechanism's own networks, in the same backward)
     actor loss with the std exploration_std(agent, step), which acting uses too
 
 Every hook defaults to the plain backbone, so a mechanism overrides only what it changes.
@@ -40,9 +40,10 @@ class Mechanism(nn.Module):
     def target_value(self, agent, next_h, next_proprio, target_q):
         return target_q
 
-    def loss(self, agent, encoded, batch, step):
-        """``(loss or None, metrics)``; the loss may only reach the mechanism's own parameters."""
-        return None, {}
+    def update(self, agent, encoded, batch, step):
+        """Train the mechanism's own networks (their own backward and step); return metrics."""
+        return {}
 
     def optimizers(self):
+        """The mechanism's optimisers, for checkpoints."""
         return {}

@@ -174,7 +174,7 @@ class Trainer:
         buffer.add_first(obs, proprio)
         stack = FrameStack(cfg.frame_stack)
         stacked = stack.reset(obs)
-        sums, count = {}, 0
+        sums, counts = {}, {}  # per key: a metric may come from some updates only (DrM's perturbation)
         episode_reward, episode_steps, started = 0.0, 0, time.perf_counter()
         done = False
         while self.step < train_steps and not done:
@@ -189,7 +189,7 @@ class Trainer:
                 metrics = agent.update(batch, self.step)
                 for key, value in metrics.items():
                     sums[key] = sums[key] + value if key in sums else value
-                count += 1
+                    counts[key] = counts.get(key, 0) + 1
             obs, reward, terminated, truncated, info = env.step(action)
             proprio = self._proprio(info)
             buffer.add(action, reward, obs, terminated, truncated, proprio)
@@ -207,7 +207,7 @@ class Trainer:
                "episode_reward": episode_reward, "episode_length": episode_steps * self.action_repeat,
                "buffer_size": len(buffer), "fps": episode_steps * self.action_repeat / max(elapsed, 1e-9),
                "total_time": self._total_time()}
-        averaged = {key: (value / count).item() for key, value in sums.items()}
+        averaged = {key: (value / counts[key]).item() for key, value in sums.items()}
         row.update(averaged)
         self.logger.log("train", row)
         self._bar.set_postfix(fps=f"{row['fps']:.0f}", R=f"{episode_reward:.1f}", refresh=False)
