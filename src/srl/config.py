@@ -6,6 +6,7 @@
 """
 
 from dataclasses import dataclass, field
+from typing import Optional
 from importlib import resources
 from pathlib import Path
 
@@ -57,6 +58,24 @@ class DBCConfig:
     model: str = "probabilistic"  # DBC's local runs; deterministic is DBC's code default
     model_hidden_dim: int = 512
     model_batch_size: int = 0  # DBC encodes every next observation
+
+
+@dataclass
+class KemertasConfig:
+    """Kemertas & Aumentado-Armstrong (2021)'s DBC variant (spec/algorithms.md 5); their defaults."""
+
+    coef: float = 0.5  # bisim_coef
+    c_r: float = 1.0  # weight of the reward distance in the target
+    c_t: Optional[float] = None  # weight of the transition distance; null = the discount (DBC's gamma)
+    latent: str = "trunk"
+    distance: str = "huber_elementwise"  # their 'huber' (DBC's element-wise form), l1 or l2
+    model: str = "deterministic"  # their default transition model
+    model_hidden_dim: int = 512
+    model_batch_size: int = 0
+    max_norm: bool = False  # true: project embeddings and predicted means onto the ball of c_R / (2 (1 - c_T))
+    ir_weight: float = 0.0  # w_IR of the forward-model intrinsic reward (their gym presets: 2.0 cartpole, 0.1 pendulum)
+    ir_max: float = 0.1  # its clip
+    id_weight: float = 0.0  # weight of the inverse-dynamics regulariser (1.0 cartpole, 0.1 pendulum)
 
 
 @dataclass
@@ -138,6 +157,7 @@ class Config:
     srl: SRLConfig = field(default_factory=SRLConfig)
     dbc: DBCConfig = field(default_factory=DBCConfig)
     drm: DrMConfig = field(default_factory=DrMConfig)
+    kemertas: KemertasConfig = field(default_factory=KemertasConfig)
 
 
 _CHOICES = {
@@ -152,6 +172,9 @@ _CHOICES = {
     "dbc.distance": ("l2", "l1", "huber_elementwise"),
     "dbc.model": ("deterministic", "probabilistic"),
     "drm.lambda_mode": ("dormant", "constant"),
+    "kemertas.latent": ("trunk", "head", "encoder"),
+    "kemertas.distance": ("l2", "l1", "huber_elementwise"),
+    "kemertas.model": ("deterministic", "probabilistic"),
     "drm.critic_head": ("mlp", "dropout_layernorm"),
 }
 
@@ -279,6 +302,12 @@ def _validate_objectives(cfg):
     if cfg.drm.min_perturb_factor > cfg.drm.max_perturb_factor:
         raise UserError(f"drm.min_perturb_factor={cfg.drm.min_perturb_factor} exceeds drm.max_perturb_factor="
                         f"{cfg.drm.max_perturb_factor}: lower the first or raise the second")
+    for key in ("kemertas.coef", "kemertas.c_r", "kemertas.ir_weight", "kemertas.ir_max", "kemertas.id_weight"):
+        if OmegaConf.select(cfg, key) < 0:
+            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be zero or more")
+    c_t = cfg.discount if cfg.kemertas.c_t is None else cfg.kemertas.c_t
+    if not 0 <= c_t < 1:
+        raise UserError(f"kemertas.c_t={c_t} must lie in [0, 1) (the ball's radius is c_R / (2 (1 - c_T)))")
     if cfg.drm.perturb_interval < 1:
         raise UserError(f"drm.perturb_interval={cfg.drm.perturb_interval} must be at least 1 agent step")
     for key in ("srl.model_batch_size", "dbc.model_batch_size"):

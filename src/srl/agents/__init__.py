@@ -7,6 +7,7 @@ if it changes the backbone's learning rule, of ``MECHANISMS`` too.
 from srl.agents.dbc import DBCObjective
 from srl.agents.drm import DrMMechanism
 from srl.agents.drqv2 import DrQV2Agent
+from srl.agents.kemertas import KemertasObjective
 from srl.agents.objective import Encoded, Objective
 from srl.agents.srl import SRLObjective
 from srl.errors import UserError
@@ -16,6 +17,7 @@ REGISTRY = {
     "srl": lambda cfg, repr_dim, action_dim: [SRLObjective(cfg, repr_dim, action_dim)],
     "dbc": lambda cfg, repr_dim, action_dim: [DBCObjective(cfg, repr_dim, action_dim)],
     "drm": lambda cfg, repr_dim, action_dim: [],
+    "kemertas": lambda cfg, repr_dim, action_dim: [KemertasObjective(cfg, repr_dim, action_dim)],
 }
 # Methods that change the backbone's learning rule: (cfg, repr_dim, proprio_dim) -> Mechanism.
 MECHANISMS = {
@@ -40,5 +42,5 @@ def make_agent(cfg, obs_shape, obs_dtype, action_dim, device, proprio_dim=None):
                       critic_head=cfg.drm.critic_head if name == "drm" else "mlp")
 
 
-__all__ = ["DBCObjective", "DrMMechanism", "DrQV2Agent", "Encoded", "MECHANISMS", "Objective", "REGISTRY",
-           "SRLObjective", "make_agent"]
+__all__ = ["DBCObjective", "DrMMechanism", "DrQV2Agent", "Encoded", "KemertasObjective", "MECHANISMS",
+           "Objective", "REGISTRY", "SRLObjective", "make_agent"]

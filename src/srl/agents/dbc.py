@@ -27,10 +27,11 @@ class DBCObjective(Objective):
     window = 1  # the immediate reward r_t
     window_obs = 1  # s_{t+1}, the transition model's target
 
-    def __init__(self, cfg, repr_dim, action_dim):
+    def __init__(self, cfg, repr_dim, action_dim, section=None):
         super().__init__()
-        dbc = cfg.dbc
+        dbc = cfg.dbc if section is None else section  # Kemertas et al. reuse these keys from their own section
         self.coef, self.gamma, self.distance = dbc.coef, cfg.discount, dbc.distance
+        self.c_r, self.c_t = 1.0, cfg.discount  # the weights of the reward and transition terms of the target
         self.model_rows = dbc.model_batch_size
         self.latent = LatentSpace(dbc.latent, repr_dim, cfg.feature_dim)
         dim = self.latent.dim
@@ -38,9 +39,9 @@ class DBCObjective(Objective):
         self.reward_decoder = nn.Sequential(nn.Linear(dim, 512), nn.LayerNorm(512), nn.ReLU(), nn.Linear(512, 1))
 
     def loss(self, agent, encoded, batch, step):
-        z = self.latent(encoded)
+        z = self.embed(encoded)
         reward = batch.window_reward[:, :1]
-        mu, sigma = (t.float() for t in self.model(z, batch.action))
+        mu, sigma = self.predict(z, batch.action)
         transition_loss, model_error = self.transition_loss(agent, mu, sigma, batch)
         predicted = mu + sigma * torch.randn_like(sigma)
         reward_loss = F.mse_loss(self.reward_decoder(predicted).float(), reward)
@@ -51,7 +52,7 @@ class DBCObjective(Objective):
 
     def transition_loss(self, agent, mu, sigma, batch):
         rows = min(self.model_rows, mu.shape[0]) or mu.shape[0]
-        next_z = self.latent.frozen(agent, batch.window_obs[:rows, 0])
+        next_z = self.next_latent(agent, batch.window_obs[:rows, 0])
         mu, sigma = mu[:rows], sigma[:rows]
         if self.model.probabilistic:
             loss = (0.5 * ((mu - next_z) / sigma).pow(2) + sigma.log()).mean()
@@ -59,13 +60,25 @@ class DBCObjective(Objective):
             loss = 0.5 * (mu - next_z).pow(2).mean()
         return loss, (mu - next_z).detach().pow(2).sum(-1).mean()
 
+    def embed(self, encoded):
+        """z of the batch, with gradient."""
+        return self.latent(encoded)
+
+    def predict(self, z, action):
+        """The transition model's (mu, sigma) of the next latent, fp32."""
+        return tuple(t.float() for t in self.model(z, action))
+
+    def next_latent(self, agent, obs):
+        """The transition model's target sg(z(s_{t+1}))."""
+        return self.latent.frozen(agent, obs)
+
     def bisim_loss(self, z, reward, mu, sigma, perm=None):
         perm = pair_permutation(z.shape[0], device=z.device) if perm is None else perm
         if self.distance == "huber_elementwise":
             reward_diff = F.smooth_l1_loss(reward, reward[perm], reduction="none")  # (B, 1), broadcast
         else:
             reward_diff = (reward - reward[perm]).abs().squeeze(-1)
-        target = reward_diff + self.gamma * self.transition_distance(mu, sigma, perm)
+        target = self.c_r * reward_diff + self.c_t * self.transition_distance(mu, sigma, perm)
         loss = (latent_distance(z, z[perm], self.distance) - target).pow(2).mean()
         with torch.no_grad():
             l2 = latent_distance(z, z[perm], "l2")

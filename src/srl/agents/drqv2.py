@@ -73,6 +73,15 @@ class DrQV2Agent:
     def window_obs(self):
         return max((objective.window_obs for objective in self.objectives), default=0)
 
+    @property
+    def gives_reward_bonus(self):
+        return any(objective.gives_reward_bonus for objective in self.objectives)
+
+    def reward_bonus(self, obs, action, next_obs):
+        """The objectives' intrinsic reward for one transition (stacked observations), added before storage."""
+        return sum(objective.reward_bonus(self, obs, action, next_obs) for objective in self.objectives
+                   if objective.gives_reward_bonus)
+
     def autocast(self):
         if self.precision == "bf16":
             return torch.autocast(self.device.type, dtype=torch.bfloat16)

@@ -36,9 +36,14 @@ class LatentSpace(nn.Module):
         return encoded.h.float()
 
     @torch.no_grad()
-    def frozen(self, agent, obs):
-        """sg(z) of other observations (the next ones, for a latent model), with a fresh random shift on pixels."""
-        if agent.pixels:
+    def frozen(self, agent, obs, augment=True):
+        """sg(z) of other observations (the next ones, for a latent model), with a fresh random shift on pixels
+        unless ``augment=False`` (what the agent sees when it acts)."""
+        return self.encode(agent, obs, augment)
+
+    def encode(self, agent, obs, augment=True):
+        """z of other observations through the current encoder, with gradient unless called under no_grad."""
+        if agent.pixels and augment:
             obs = random_shift(obs)
         h = agent.encoder(obs)
         if self.kind == "trunk":

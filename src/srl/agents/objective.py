@@ -27,6 +27,12 @@ class Objective(nn.Module, metaclass=abc.ABCMeta):
     window = 0
     window_obs = 0
 
+    gives_reward_bonus = False  # True: the trainer adds reward_bonus to each reward before storing it
+
     @abc.abstractmethod
     def loss(self, agent, encoded, batch, step):
         """Return ``(scalar loss to add to the critic loss, metrics dict of detached scalars)``."""
+
+    def reward_bonus(self, agent, obs, action, next_obs):
+        """An intrinsic reward for one transition (stacked observations of one env step), as a float."""
+        return 0.0

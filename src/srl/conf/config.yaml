@@ -85,3 +85,16 @@ drm:
   max_perturb_factor: 1.0
   awaken_after_seed: true
   critic_head: mlp
+kemertas:
+  coef: 0.5
+  c_r: 1.0
+  c_t: null
+  latent: trunk
+  distance: huber_elementwise
+  model: deterministic
+  model_hidden_dim: 512
+  model_batch_size: 0
+  max_norm: false
+  ir_weight: 0.0
+  ir_max: 0.1
+  id_weight: 0.0

@@ -29,7 +29,7 @@ EVAL_SEED_OFFSET = 10_000  # evaluation episodes start from other initial states
 # Keys that may change between a run and its resumption without making it another run.
 RESUMABLE_KEYS = {"num_train_frames", "device", "replay_device", "save_video", "use_tb", "save_checkpoint",
                   "checkpoint_every_frames", "runs_dir", "num_eval_episodes", "eval_every_frames"}
-AGENT_SECTIONS = {"srl", "dbc", "drm"}  # config sections read by one agent only
+AGENT_SECTIONS = {"srl", "dbc", "drm", "kemertas"}  # config sections read by one agent only
 
 
 def _flat(tree, prefix=""):
@@ -175,7 +175,7 @@ class Trainer:
         stack = FrameStack(cfg.frame_stack)
         stacked = stack.reset(obs)
         sums, counts = {}, {}  # per key: a metric may come from some updates only (DrM's perturbation)
-        episode_reward, episode_steps, started = 0.0, 0, time.perf_counter()
+        episode_reward, episode_bonus, episode_steps, started = 0.0, 0.0, 0, time.perf_counter()
         done = False
         while self.step < train_steps and not done:
             if self.step < seed_steps:
@@ -192,9 +192,13 @@ class Trainer:
                     counts[key] = counts.get(key, 0) + 1
             obs, reward, terminated, truncated, info = env.step(action)
             proprio = self._proprio(info)
-            buffer.add(action, reward, obs, terminated, truncated, proprio)
-            stacked = stack.push(obs)
+            next_stacked = stack.push(obs)
+            # An objective's intrinsic reward (Kemertas et al.) joins the stored reward, not the logged return.
+            bonus = agent.reward_bonus(stacked, action, next_stacked) if agent.gives_reward_bonus else 0.0
+            buffer.add(action, reward + bonus, obs, terminated, truncated, proprio)
+            stacked = next_stacked
             episode_reward += reward
+            episode_bonus += bonus
             episode_steps += 1
             self.step += 1
             done = terminated or truncated
@@ -207,6 +211,8 @@ class Trainer:
                "episode_reward": episode_reward, "episode_length": episode_steps * self.action_repeat,
                "buffer_size": len(buffer), "fps": episode_steps * self.action_repeat / max(elapsed, 1e-9),
                "total_time": self._total_time()}
+        if agent.gives_reward_bonus:
+            row["episode_bonus"] = episode_bonus
         averaged = {key: (value / counts[key]).item() for key, value in sums.items()}
         row.update(averaged)
         self.logger.log("train", row)

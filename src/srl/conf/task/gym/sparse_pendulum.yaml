@@ -14,3 +14,8 @@ batch_size: 512  # spec 5.5 / 6.4
 replay_buffer_size: 50000  # spec 5.5 / 6.4
 # Not in [KEM], which trains SAC: DrQ-v2's noise decays over 20% of the run, near its 'medium' preset's 16%.
 stddev_schedule: 'linear(1.0,0.1,20000)'
+kemertas:  # their configuration for this task (spec 5.3-5.5, ambiguity 24: normed + IR + ID); agent=kemertas only
+  max_norm: true  # kemertas.max_norm=false: their "without norm" variant of Fig. 12
+  ir_weight: 0.1
+  ir_max: 0.1
+  id_weight: 0.1

@@ -1,0 +1,79 @@
+"""Kemertas & Aumentado-Armstrong (2021): DBC's objective, generalised and constrained (spec/algorithms.md 5).
+
+On top of DBC's losses (srl/agents/dbc.py), with M = c_R / (2 (1 - c_T)) and proj(x) = x / max(1, ||x|| / M):
+
+    z = proj(z(s_t)),  mu = proj(mu(z, a_t)),  z' = proj(sg z(s_{t+1}))           (max_norm=true, "normed")
+    target = c_R d_r(r_i, r_j) + c_T d_P(P_i, P_j)                                   (DBC: c_R = 1, c_T = gamma)
+    d_P    = sqrt(||mu_i - mu_j||_p^2 + ||sigma_i - sigma_j||_p^2)   for distance l1 (p = 1) or l2 (p = 2);
+             DBC's per-dimension form for huber_elementwise ("huber", their default)
+    L      = coef L_bisim + L_T + L_R + w_ID mean |a_t - g([z, z(s_{t+1})])|        (ID: gradient through both z)
+    r     <- r + w_IR min(1/2 mean_d (mu(z(s), a) - z(s'))_d^2, r_max)              before storage, every step
+
+On the DrQ-v2 backbone the default latent is the critic trunk's tanh output, whose norm is at most
+sqrt(feature_dim) (7.1): the constraint binds only for radii below that or for ``kemertas.latent=encoder``.
+Not reproduced: the projection of the probabilistic model's samples (only its mean is projected), their
+psi-encoder and annealing variants of the intrinsic reward (off in their runs), and the broken
+``normalize_by_mu_bd`` path of their train.py (spec 5.6).
+"""
+
+import torch
+
+from srl.agents.dbc import DBCObjective
+from srl.bisim.norm import InverseDynamics, intrinsic_reward, max_norm, project_to_ball
+from srl.bisim.metric import w2_diagonal_gaussian
+
+
+class KemertasObjective(DBCObjective):
+    name = "kemertas"
+
+    def __init__(self, cfg, repr_dim, action_dim):
+        kem = cfg.kemertas
+        super().__init__(cfg, repr_dim, action_dim, section=kem)
+        self.c_r = kem.c_r
+        self.c_t = cfg.discount if kem.c_t is None else kem.c_t
+        self.radius = max_norm(self.c_r, self.c_t) if kem.max_norm else None
+        self.ir_weight, self.ir_max, self.id_weight = kem.ir_weight, kem.ir_max, kem.id_weight
+        self.gives_reward_bonus = self.ir_weight > 0
+        self.inverse = InverseDynamics(self.latent.dim, action_dim) if self.id_weight > 0 else None
+
+    def project(self, x):
+        return x if self.radius is None else project_to_ball(x, self.radius)
+
+    # --- DBC's hooks, constrained ---
+    def embed(self, encoded):
+        return self.project(super().embed(encoded))
+
+    def predict(self, z, action):
+        mu, sigma = super().predict(z, action)
+        return self.project(mu), sigma
+
+    def next_latent(self, agent, obs):
+        return self.project(super().next_latent(agent, obs))
+
+    def transition_distance(self, mu, sigma, perm):
+        if self.distance == "l1":
+            return ((mu - mu[perm]).abs().sum(-1).pow(2) + (sigma - sigma[perm]).abs().sum(-1).pow(2)).sqrt()
+        if self.distance == "l2":
+            return w2_diagonal_gaussian(mu, sigma, mu[perm], sigma[perm])
+        return super().transition_distance(mu, sigma, perm)
+
+    # --- their additions ---
+    def loss(self, agent, encoded, batch, step):
+        loss, metrics = super().loss(agent, encoded, batch, step)
+        metrics["kemertas_loss"] = metrics.pop("dbc_loss")
+        if self.inverse is not None:
+            z = self.embed(encoded)
+            next_z = self.project(self.latent.encode(agent, batch.window_obs[:, 0]).float())
+            inverse_loss = self.inverse.loss(z, next_z, batch.action)
+            loss = loss + self.id_weight * inverse_loss
+            metrics["kemertas_inverse_loss"] = inverse_loss.detach()
+        return loss, metrics
+
+    @torch.no_grad()
+    def reward_bonus(self, agent, obs, action, next_obs):
+        obs, next_obs = (torch.as_tensor(o, device=agent.device).unsqueeze(0) for o in (obs, next_obs))
+        action = torch.as_tensor(action, dtype=torch.float32, device=agent.device).unsqueeze(0)
+        z = self.project(self.latent.frozen(agent, obs, augment=False))
+        next_z = self.project(self.latent.frozen(agent, next_obs, augment=False))
+        mu, _ = self.predict(z, action)
+        return self.ir_weight * float(intrinsic_reward(mu, next_z, self.ir_max))

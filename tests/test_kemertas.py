@@ -1,0 +1,128 @@
+"""Kemertas et al.'s objective: DBC generalised (weights, distances, the ball), the intrinsic reward, ID, runs."""
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from srl.agents import DBCObjective, make_agent
+from srl.agents.objective import Encoded
+from srl.bisim.metric import pair_permutation
+from srl.config import load_config
+from srl.data.replay import Batch
+from srl.train.trainer import Trainer
+
+SMALL = ["hidden_dim=32", "feature_dim=16", "obs=states", "frame_stack=1"]
+
+
+def state_agent(overrides, obs_dim=5, seed=0):
+    torch.manual_seed(seed)
+    cfg = load_config(SMALL + ["task=dmc/cartpole_swingup", *overrides])
+    return make_agent(cfg, (obs_dim,), torch.float32, 1, "cpu")
+
+
+def state_batch(size=16, obs_dim=5, seed=1):
+    g = torch.Generator().manual_seed(seed)
+    return Batch(obs=torch.randn(size, obs_dim, generator=g), action=torch.rand(size, 1, generator=g) * 2 - 1,
+                 reward=torch.rand(size, 1, generator=g), discount=torch.full((size, 1), 0.99),
+                 next_obs=torch.randn(size, obs_dim, generator=g),
+                 window_obs=torch.randn(size, 1, obs_dim, generator=g),
+                 window_action=torch.rand(size, 1, 1, generator=g), window_reward=torch.rand(size, 1, generator=g),
+                 window_mask=torch.ones(size, 1))
+
+
+def test_with_dbcs_weights_the_bisimulation_loss_is_dbcs():
+    kem = state_agent(["agent=kemertas", "kemertas.model=probabilistic"]).objectives[0]
+    cfg = load_config(SMALL + ["agent=dbc", "dbc.model=probabilistic"])
+    dbc = DBCObjective(cfg, 5, 1)
+    z, reward = torch.randn(16, 16), torch.rand(16, 1)
+    mu, sigma = torch.randn(16, 16), torch.rand(16, 16) + 0.1
+    perm = pair_permutation(16, generator=torch.Generator().manual_seed(0))
+    assert kem.bisim_loss(z, reward, mu, sigma, perm)[0].item() == pytest.approx(
+        dbc.bisim_loss(z, reward, mu, sigma, perm)[0].item())
+
+
+def test_the_target_weights_c_r_and_c_t_and_the_l1_transition_distance():
+    kem = state_agent(["agent=kemertas", "kemertas.distance=l1", "kemertas.c_r=2.0", "kemertas.c_t=0.5"]).objectives[0]
+    z, reward = torch.randn(8, 16), torch.rand(8, 1)
+    mu, sigma = torch.randn(8, 16), torch.rand(8, 16)
+    perm = pair_permutation(8, generator=torch.Generator().manual_seed(3))
+    loss, metrics = kem.bisim_loss(z, reward, mu, sigma, perm)
+    d_r = (reward - reward[perm]).abs().squeeze(-1)
+    d_p = ((mu - mu[perm]).abs().sum(-1) ** 2 + (sigma - sigma[perm]).abs().sum(-1) ** 2).sqrt()
+    target = 2.0 * d_r + 0.5 * d_p
+    torch.testing.assert_close(metrics["bisim_target"], target.mean())
+    torch.testing.assert_close(loss, ((z - z[perm]).abs().sum(-1) - target).pow(2).mean())
+
+
+def test_the_norm_constraint_projects_embeddings_and_predicted_means():
+    # c_R = 1, c_T = 0.9: M = 5, inside what the raw encoder output reaches.
+    agent = state_agent(["agent=kemertas", "kemertas.max_norm=true", "kemertas.c_t=0.9", "kemertas.latent=encoder"])
+    kem = agent.objectives[0]
+    assert kem.radius == pytest.approx(5.0)
+    h = agent.encoder(torch.randn(64, 5) * 50)
+    assert h.norm(dim=-1).max() > 5.0
+    z = kem.embed(Encoded(h=h, trunk=agent.critic.trunk(h)))
+    assert z.norm(dim=-1).max() <= 5.0 + 1e-4
+    inside = h.norm(dim=-1) <= 5.0
+    torch.testing.assert_close(z[inside], h[inside].float())
+    mu, _ = kem.predict(z, torch.rand(64, 1))
+    assert mu.norm(dim=-1).max() <= 5.0 + 1e-4
+    with pytest.raises(Exception, match="kemertas.c_t=1.0 must lie in"):
+        load_config(SMALL + ["agent=kemertas", "kemertas.c_t=1.0"])
+
+
+def test_the_intrinsic_reward_by_hand():
+    agent = state_agent(["agent=kemertas", "kemertas.ir_weight=2.0", "kemertas.ir_max=0.1"])
+    kem = agent.objectives[0]
+    assert agent.gives_reward_bonus
+    obs, next_obs = np.random.default_rng(0).normal(size=(2, 5)).astype(np.float32)
+    action = np.array([0.3], np.float32)
+    with torch.no_grad():
+        z = agent.critic.trunk(agent.encoder(torch.as_tensor(obs)[None]))
+        next_z = agent.critic.trunk(agent.encoder(torch.as_tensor(next_obs)[None]))
+        mu = kem.model(z, torch.as_tensor(action)[None])[0]
+        by_hand = 2.0 * min(0.5 * float((mu - next_z).pow(2).mean()), 0.1)
+    assert agent.reward_bonus(obs, action, next_obs) == pytest.approx(by_hand, rel=1e-5)
+    assert not state_agent(["agent=kemertas"]).gives_reward_bonus  # off by default
+
+
+def test_inverse_dynamics_joins_the_loss_and_trains_the_encoder_through_both_latents():
+    with_id = state_agent(["agent=kemertas", "kemertas.id_weight=3.0"])
+    without = state_agent(["agent=kemertas"])
+    batch = state_batch()
+    encoded = lambda agent: Encoded(h=(h := agent.encoder(batch.obs)), trunk=agent.critic.trunk(h))  # noqa: E731
+    torch.manual_seed(4)
+    loss_id, metrics = with_id.objectives[0].loss(with_id, encoded(with_id), batch, 0)
+    torch.manual_seed(4)
+    loss_plain, _ = without.objectives[0].loss(without, encoded(without), batch, 0)
+    assert (loss_id - loss_plain).item() == pytest.approx(3.0 * metrics["kemertas_inverse_loss"].item(), rel=1e-5)
+    inverse = with_id.objectives[0].inverse
+    z = with_id.critic.trunk(with_id.encoder(batch.obs))
+    next_z = with_id.critic.trunk(with_id.encoder(batch.window_obs[:, 0]))
+    torch.testing.assert_close(metrics["kemertas_inverse_loss"], inverse.loss(z, next_z, batch.action).detach())
+
+
+def test_kemertas_trains_on_a_gym_task_with_its_bonus_in_the_stored_rewards(tmp_path):
+    cfg = load_config(["agent=kemertas", "task=gym/continuous_cartpole", f"runs_dir={tmp_path}", "batch_size=32",
+                       "hidden_dim=32", "feature_dim=16", "num_seed_frames=200", "num_train_frames=600",
+                       "eval_every_frames=300", "num_eval_episodes=1", "replay_buffer_size=1000"])
+    trainer = Trainer(cfg, quiet=True)
+    run_dir = trainer.run()
+    with open(run_dir / "train.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    bonuses = [float(r["episode_bonus"]) for r in rows]
+    assert all(0 < b <= 2.0 * 0.1 * float(r["episode_length"]) for b, r in zip(bonuses, rows))
+    stored = trainer.buffer.reward[1:trainer.buffer.num_written]
+    assert (stored > 0).float().mean() > 0.9 and float(stored.max()) <= 1.0 + 0.2 + 1e-6  # sparse 0/1 plus bonus
+    assert float(rows[-1]["kemertas_inverse_loss"]) > 0
+
+
+def test_kemertas_trains_a_few_hundred_frames_from_pixels(tiny):
+    run_dir = Trainer(load_config(tiny + ["agent=kemertas", "num_train_frames=300", "kemertas.ir_weight=1.0",
+                                          "kemertas.id_weight=1.0", "kemertas.max_norm=true"]), quiet=True).run()
+    with open(run_dir / "train.csv", newline="") as f:
+        last = list(csv.DictReader(f))[-1]
+    assert float(last["kemertas_loss"]) >= 0 and float(last["episode_bonus"]) > 0
+    assert float(last["kemertas_inverse_loss"]) > 0
