@@ -1,10 +1,10 @@
-"""Benchmark the SRL, DBC and DrM updates against the DrQ-v2 update, measured side by side in one run.
+"""Benchmark the SRL, DBC, DrM and Kemertas et al. updates against DrQ-v2's, measured side by side in one run.
 
     python benchmarks/bench_objectives.py [--batch-size 256] [--repeats 10] [--precision fp32]
 
 Each agent is built by ``srl.agents.make_agent`` from its ``agent=`` config (Table 3 defaults) and updated
 on the same random batch of uint8 9x84x84 frames with a T-step window (actions, rewards, the stacked next
-observation), as the trainer samples it. Rounds interleave the three agents; the best of ``--repeats``
+observation), as the trainer samples it. Rounds interleave the agents; the best of ``--repeats``
 rounds is kept (the median is printed too) and each objective is reported as a ratio to DrQ-v2.
 Extra options are passed on as overrides, e.g. ``srl.model_batch_size=0`` or ``srl.latent=head``.
 
@@ -26,7 +26,7 @@ from srl.data.replay import Batch
 OBS_SHAPE = (9, 84, 84)
 ACTION_DIM = 6
 STEP = 10_000_002  # past the stddev schedule, and not a perturbation step of DrM
-AGENTS = ("drqv2", "srl", "dbc", "drm")
+AGENTS = ("drqv2", "srl", "dbc", "drm", "kemertas")
 
 
 def make_batch(batch_size, window, generator):

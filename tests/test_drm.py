@@ -209,3 +209,14 @@ def test_another_methods_section_does_not_block_a_resume(tmp_path):
     OmegaConf.save(OmegaConf.create(old), run_directory(drm) / "config.yaml")
     with pytest.raises(UserError, match="drm.awaken_after_seed: True -> False"):
         Trainer(drm, quiet=True)._check_run_dir()
+
+
+def test_drm_trains_on_a_gym_task(tmp_path):
+    cfg = load_config(["agent=drm", "task=gym/sparse_pendulum", f"runs_dir={tmp_path}", "batch_size=32",
+                       "hidden_dim=32", "feature_dim=16", "num_seed_frames=200", "num_train_frames=600",
+                       "eval_every_frames=300", "num_eval_episodes=1", "drm.perturb_interval=250"])
+    run_dir = Trainer(cfg, quiet=True).run()
+    with open(run_dir / "train.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert all(0.0 <= float(r["actor_dormant_ratio"]) <= 1.0 for r in rows if r["actor_dormant_ratio"])
+    assert any(r.get("drm_perturb_factor") for r in rows)  # the perturbation at step 250 (and 500) happened
