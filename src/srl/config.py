@@ -26,6 +26,25 @@ class AgentConfig:
 
 
 @dataclass
+class BackboneConfig:
+    name: str = "drqv2"  # drqv2 or sac; the backbone group file sets it
+
+
+@dataclass
+class SACConfig:
+    """The SAC backbone's own keys (spec 5.5, Kemertas et al.'s gym defaults); conf/backbone/sac.yaml also sets
+    lr 1e-3, hidden_dim 256, critic_target_tau 0.005, nstep 1 and update_every_steps 1, as they do."""
+
+    init_temperature: float = 0.01
+    alpha_lr: float = 1e-3
+    alpha_beta: float = 0.9  # Adam's beta1 for the temperature (DBC's cluster runs: 0.5)
+    actor_update_freq: int = 2  # updates between actor (and temperature) steps
+    target_update_freq: int = 2  # updates between target EMAs
+    encoder_tau: float = 0.005  # EMA rate of the target encoder (DBC: 0.05)
+    burst: bool = True  # as many updates as seed steps when the seed phase ends
+
+
+@dataclass
 class SRLConfig:
     """SRL's weak-bisimulation objective (spec/algorithms.md 8.2; the ambiguity each switch resolves in 8.3)."""
 
@@ -154,6 +173,8 @@ class Config:
     save_checkpoint: bool = True
     checkpoint_every_frames: int = 100_000
     agent: AgentConfig = field(default_factory=AgentConfig)
+    backbone: BackboneConfig = field(default_factory=BackboneConfig)
+    sac: SACConfig = field(default_factory=SACConfig)
     srl: SRLConfig = field(default_factory=SRLConfig)
     dbc: DBCConfig = field(default_factory=DBCConfig)
     drm: DrMConfig = field(default_factory=DrMConfig)
@@ -308,6 +329,16 @@ def _validate_objectives(cfg):
     c_t = cfg.discount if cfg.kemertas.c_t is None else cfg.kemertas.c_t
     if not 0 <= c_t < 1:
         raise UserError(f"kemertas.c_t={c_t} must lie in [0, 1) (the ball's radius is c_R / (2 (1 - c_T)))")
+    if cfg.backbone.name == "sac":
+        if cfg.agent.name == "drm":
+            raise UserError("agent=drm is a mechanism of the DrQ-v2 backbone: drop backbone=sac")
+        if cfg.proprio:
+            raise UserError("the SAC backbone fuses no proprioception: pass proprio=false with backbone=sac")
+    for key in ("sac.actor_update_freq", "sac.target_update_freq"):
+        if OmegaConf.select(cfg, key) < 1:
+            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be at least 1")
+    if cfg.sac.init_temperature <= 0 or not 0 < cfg.sac.encoder_tau <= 1:
+        raise UserError("sac.init_temperature must be positive and sac.encoder_tau in (0, 1]")
     if cfg.drm.perturb_interval < 1:
         raise UserError(f"drm.perturb_interval={cfg.drm.perturb_interval} must be at least 1 agent step")
     for key in ("srl.model_batch_size", "dbc.model_batch_size"):
@@ -329,7 +360,7 @@ def _check_group_choices(overrides):
             raise UserError(f"override {override!r} is not key=value (for example seed=3)")
         key, _, value = override.partition("=")
         key = key.lstrip("+~")
-        if key in ("agent", "task") and value not in available(key):
+        if key in ("agent", "task", "backbone") and value not in available(key):
             hint = "" if key == "agent" else f" (suites: {', '.join(sorted({t.split('/')[0] for t in available('task')}))})"
             raise UserError(f"unknown {key} {value!r}: choose one of {', '.join(available(key))}{hint}")
 

@@ -9,6 +9,7 @@ from srl.agents.drm import DrMMechanism
 from srl.agents.drqv2 import DrQV2Agent
 from srl.agents.kemertas import KemertasObjective
 from srl.agents.objective import Encoded, Objective
+from srl.agents.sac import SACAgent
 from srl.agents.srl import SRLObjective
 from srl.errors import UserError
 
@@ -35,6 +36,9 @@ def make_agent(cfg, obs_shape, obs_dtype, action_dim, device, proprio_dim=None):
         from srl.envs import proprio_dim as configured
 
         proprio_dim = configured(cfg)
+    if cfg.backbone.name == "sac":
+        return SACAgent(obs_shape, obs_dtype, action_dim, cfg, device,
+                        objectives=lambda repr_dim: build(cfg, repr_dim, action_dim))
     mechanism = MECHANISMS.get(name)
     return DrQV2Agent(obs_shape, obs_dtype, action_dim, cfg, device,
                       objectives=lambda repr_dim: build(cfg, repr_dim, action_dim), proprio_dim=proprio_dim,
@@ -43,4 +47,4 @@ def make_agent(cfg, obs_shape, obs_dtype, action_dim, device, proprio_dim=None):
 
 
 __all__ = ["DBCObjective", "DrMMechanism", "DrQV2Agent", "Encoded", "KemertasObjective", "MECHANISMS",
-           "Objective", "REGISTRY", "SRLObjective", "make_agent"]
+           "Objective", "REGISTRY", "SACAgent", "SRLObjective", "make_agent"]

@@ -20,6 +20,7 @@ import copy
 import torch
 import torch.nn.functional as F
 
+from srl.agents.backbone import Backbone
 from srl.agents.objective import Encoded
 from srl.data.augment import random_shift
 from srl.nets.actor_critic import Actor, Critic, TruncatedNormal
@@ -28,7 +29,7 @@ from srl.utils.malloc import keep_freed_memory
 from srl.utils.schedule import parse_schedule
 
 
-class DrQV2Agent:
+class DrQV2Agent(Backbone):
     """``objectives``: Objective modules, or a function of the encoder's output size that builds them;
     ``mechanism``: a Mechanism, or such a function, or None for the plain backbone."""
 
@@ -39,6 +40,7 @@ class DrQV2Agent:
         self.stddev_clip = cfg.stddev_clip
         self.tau = cfg.critic_target_tau
         self.pixels = obs_dtype == torch.uint8
+        self.augment = self.pixels  # DrQ's random shift on every pixel batch
         self.encoder = make_encoder(obs_shape, obs_dtype, channels_last=cfg.channels_last).to(self.device)
         repr_dim = self.encoder.repr_dim
         self.proprio_dim = proprio_dim
@@ -64,23 +66,6 @@ class DrQV2Agent:
         self.num_updates = 0
         if self.device.type == "cpu":
             keep_freed_memory()
-
-    @property
-    def window(self):
-        return max((objective.window for objective in self.objectives), default=0)
-
-    @property
-    def window_obs(self):
-        return max((objective.window_obs for objective in self.objectives), default=0)
-
-    @property
-    def gives_reward_bonus(self):
-        return any(objective.gives_reward_bonus for objective in self.objectives)
-
-    def reward_bonus(self, obs, action, next_obs):
-        """The objectives' intrinsic reward for one transition (stacked observations), added before storage."""
-        return sum(objective.reward_bonus(self, obs, action, next_obs) for objective in self.objectives
-                   if objective.gives_reward_bonus)
 
     def autocast(self):
         if self.precision == "bf16":
@@ -201,17 +186,3 @@ class DrQV2Agent:
         online = list(self.critic.parameters()) + list(self.critic.buffers())
         target = list(self.critic_target.parameters()) + list(self.critic_target.buffers())
         torch._foreach_lerp_(target, online, self.tau)
-
-    # --- checkpoints ---
-    def state_dict(self):
-        state = {name: module.state_dict() for name, module in self.modules().items()}
-        state.update({name: opt.state_dict() for name, opt in self.optimizers().items()})
-        state["num_updates"] = self.num_updates
-        return state
-
-    def load_state_dict(self, state):
-        for name, module in self.modules().items():
-            module.load_state_dict(state[name])
-        for name, opt in self.optimizers().items():
-            opt.load_state_dict(state[name])
-        self.num_updates = int(state["num_updates"])

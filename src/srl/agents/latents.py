@@ -43,7 +43,7 @@ class LatentSpace(nn.Module):
 
     def encode(self, agent, obs, augment=True):
         """z of other observations through the current encoder, with gradient unless called under no_grad."""
-        if agent.pixels and augment:
+        if agent.augment and augment:
             obs = random_shift(obs)
         h = agent.encoder(obs)
         if self.kind == "trunk":

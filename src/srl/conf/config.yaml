@@ -4,6 +4,7 @@ defaults:
   - _self_
   - agent: drqv2
   - task: dmc/walker_walk
+  - backbone: drqv2  # after the task: backbone=sac sets its own learning rates and widths
 
 experiment: default
 runs_dir: runs
@@ -98,3 +99,11 @@ kemertas:
   ir_weight: 0.0
   ir_max: 0.1
   id_weight: 0.0
+sac:
+  init_temperature: 0.01
+  alpha_lr: 1e-3
+  alpha_beta: 0.9
+  actor_update_freq: 2
+  target_update_freq: 2
+  encoder_tau: 0.005
+  burst: true

@@ -44,7 +44,9 @@ def _flat(tree, prefix=""):
 
 
 def run_directory(cfg):
-    return Path(cfg.runs_dir) / cfg.experiment / cfg.task_name / cfg.agent.name / f"seed{cfg.seed}"
+    """runs/<experiment>/<task>/<agent>/seed<k>, the agent as ``<agent>_sac`` on the SAC backbone."""
+    agent = cfg.agent.name if cfg.backbone.name == "drqv2" else f"{cfg.agent.name}_{cfg.backbone.name}"
+    return Path(cfg.runs_dir) / cfg.experiment / cfg.task_name / agent / f"seed{cfg.seed}"
 
 
 def resolve_device(name):
@@ -78,7 +80,8 @@ class Trainer:
                 raise UserError(f"{self.run_dir} holds an Adroit run from an earlier srl, whose dense reward was "
                                 "not yet on DrM's scale: pass experiment=<new name> for a new run")
             # Another method's section (srl.*, dbc.*, drm.*) does not change this run.
-            ignored = RESUMABLE_KEYS | (AGENT_SECTIONS - {self.cfg.agent.name})
+            ignored = RESUMABLE_KEYS | (AGENT_SECTIONS - {self.cfg.agent.name}) | (
+                {"sac"} if self.cfg.backbone.name != "sac" else set())
             changed = [k for k in sorted(set(previous) | set(resolved)) if k.split(".")[0] not in ignored
                        and previous.get(k, defaults.get(k)) != resolved.get(k)]
             if changed:
@@ -184,7 +187,7 @@ class Trainer:
                 action = agent.act(stacked, self.step, eval_mode=False, proprio=proprio)
                 if not np.isfinite(action).all():  # NaN weights: the simulator would fail next, less clearly
                     self._stop_non_finite("the policy's action", action)
-            if self.step >= seed_steps and self.step % cfg.update_every_steps == 0:
+            for _ in range(agent.updates_at(self.step, seed_steps, cfg.update_every_steps)):
                 batch = buffer.sample(cfg.batch_size, window=agent.window, window_obs=agent.window_obs)
                 metrics = agent.update(batch, self.step)
                 for key, value in metrics.items():

@@ -1,0 +1,44 @@
+"""What every backbone (DrQ-v2's, SAC's) shares: the objectives it carries, their replay windows and
+intrinsic rewards, how many updates a step makes, and checkpoints of its modules and optimisers.
+
+A backbone sets ``device``, ``encoder``, ``critic`` (whose ``trunk`` maps the encoder output to the latent
+the objectives read), ``objectives``, ``augment`` (whether pixels get DrQ's random shift), ``num_updates``,
+and implements ``act``, ``update``, ``modules`` and ``optimizers``.
+"""
+
+
+class Backbone:
+    @property
+    def window(self):
+        return max((objective.window for objective in self.objectives), default=0)
+
+    @property
+    def window_obs(self):
+        return max((objective.window_obs for objective in self.objectives), default=0)
+
+    @property
+    def gives_reward_bonus(self):
+        return any(objective.gives_reward_bonus for objective in self.objectives)
+
+    def reward_bonus(self, obs, action, next_obs):
+        """The objectives' intrinsic reward for one transition (stacked observations), added before storage."""
+        return sum(objective.reward_bonus(self, obs, action, next_obs) for objective in self.objectives
+                   if objective.gives_reward_bonus)
+
+    def updates_at(self, step, seed_steps, every):
+        """Gradient steps to make at agent step ``step``: one every ``every`` steps after the seed phase."""
+        return int(step >= seed_steps and step % every == 0)
+
+    # --- checkpoints ---
+    def state_dict(self):
+        state = {name: module.state_dict() for name, module in self.modules().items()}
+        state.update({name: opt.state_dict() for name, opt in self.optimizers().items()})
+        state["num_updates"] = self.num_updates
+        return state
+
+    def load_state_dict(self, state):
+        for name, module in self.modules().items():
+            module.load_state_dict(state[name])
+        for name, opt in self.optimizers().items():
+            opt.load_state_dict(state[name])
+        self.num_updates = int(state["num_updates"])

@@ -1,0 +1,205 @@
+"""The SAC backbone (Haarnoja et al. 2018) as DBC and Kemertas et al. train it (spec/algorithms.md 5.5, 7.3),
+so that any objective (srl, dbc, kemertas) can run "inside their framework" (the SRL paper's Fig. 12).
+
+Per update, on a batch (s_t, a_t, R_t, Gamma_t, s_{t+n}) with no augmentation:
+
+    z = E(s_t),  z' = sg E(s_{t+n}),  zbar' = Ebar(s_{t+n})            one encoder tied between actor and critic
+    a' ~ pi(.|z') = tanh(N(mu, sigma)),  log pi with the tanh correction (srl/nets/squashed_normal.py)
+    y   = R_t + Gamma_t ( min_k Qbar_k(zbar', a') - alpha log pi(a'|z') )
+    L_Q = (Q_1(z, a_t) - y)^2 + (Q_2(z, a_t) - y)^2      -> encoder and critic (and the objectives, one backward)
+    every actor_update_freq updates, on sg z:
+    L_pi    = mean( alpha log pi(a|z) - min_k Q_k(z, a) ),  a ~ pi(.|z)       -> actor only
+    L_alpha = mean( alpha (-log pi(a|z) - H_target) ),  H_target = -|A|        -> log alpha only
+    every target_update_freq updates: Qbar <- EMA(Q, critic_target_tau), Ebar <- EMA(E, sac.encoder_tau)
+
+The encoder is Kemertas et al.'s MLP on states (Linear-LeakyReLU x 2, Linear: 50-d) and DBC's on pixels
+(DrQ-v2's convs, then Linear-LayerNorm-tanh to 50-d). The critic's trunk is the identity: the encoder's
+output is the latent objectives shape. After the seed phase comes a burst of as many updates as seed steps
+(``sac.burst``), then one update every ``update_every_steps``. Deviation: the actor and target cadences
+count updates, where DBC's code counts environment steps (which in its burst updates the actor every time).
+"""
+
+import copy
+import math
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from srl.agents.backbone import Backbone
+from srl.agents.objective import Encoded
+from srl.nets.actor_critic import mlp
+from srl.nets.encoders import PixelEncoder
+from srl.nets.init import weight_init
+from srl.nets.squashed_normal import SquashedNormal, bounded_log_std
+
+
+class SACEncoder(nn.Module):
+    """E(s) -> 50-d: Kemertas' MLP encoder on states, DBC's conv encoder with a Linear-LN-tanh head on pixels."""
+
+    def __init__(self, obs_shape, obs_dtype, feature_dim, channels_last=True):
+        super().__init__()
+        if obs_dtype == torch.uint8 and len(obs_shape) == 3:
+            self.convs = PixelEncoder(obs_shape, channels_last=channels_last)
+            self.head = nn.Sequential(nn.Linear(self.convs.repr_dim, feature_dim), nn.LayerNorm(feature_dim),
+                                      nn.Tanh())
+        else:
+            self.convs = None
+            self.head = nn.Sequential(nn.Linear(obs_shape[0], feature_dim), nn.LeakyReLU(),
+                                      nn.Linear(feature_dim, feature_dim), nn.LeakyReLU(),
+                                      nn.Linear(feature_dim, feature_dim))
+        self.head.apply(weight_init)
+        self.repr_dim = feature_dim
+
+    def forward(self, obs):
+        return self.head(self.convs(obs) if self.convs is not None else obs.float())
+
+
+class SACActor(nn.Module):
+    def __init__(self, feature_dim, action_dim, hidden_dim):
+        super().__init__()
+        self.policy = mlp(feature_dim, hidden_dim, 2 * action_dim)
+        self.apply(weight_init)
+
+    def forward(self, z):
+        mean, raw_log_std = self.policy(z).chunk(2, dim=-1)
+        return SquashedNormal(mean, bounded_log_std(raw_log_std))
+
+
+class SACCritic(nn.Module):
+    def __init__(self, feature_dim, action_dim, hidden_dim):
+        super().__init__()
+        self.trunk = nn.Identity()  # the encoder's output is the critic's feature (and the objectives' latent)
+        self.q1 = mlp(feature_dim + action_dim, hidden_dim, 1)
+        self.q2 = mlp(feature_dim + action_dim, hidden_dim, 1)
+        self.apply(weight_init)
+
+    def forward(self, z, action):
+        return self.heads(z, action)
+
+    def heads(self, z, action, proprio=None):
+        if proprio is not None:
+            raise ValueError("the SAC backbone fuses no proprioception: pass proprio=false")
+        za = torch.cat([z, action], dim=-1)
+        return self.q1(za), self.q2(za)
+
+
+class SACAgent(Backbone):
+    def __init__(self, obs_shape, obs_dtype, action_dim, cfg, device, objectives=()):
+        sac = cfg.sac
+        self.device = torch.device(device)
+        self.pixels = obs_dtype == torch.uint8
+        self.augment = False  # DBC and Kemertas train SAC on unaugmented observations
+        self.tau, self.encoder_tau = cfg.critic_target_tau, sac.encoder_tau
+        self.actor_update_freq, self.target_update_freq = sac.actor_update_freq, sac.target_update_freq
+        self.burst = sac.burst
+        self.encoder = SACEncoder(obs_shape, obs_dtype, cfg.feature_dim, cfg.channels_last).to(self.device)
+        self.encoder_target = copy.deepcopy(self.encoder).requires_grad_(False)
+        self.actor = SACActor(cfg.feature_dim, action_dim, cfg.hidden_dim).to(self.device)
+        self.critic = SACCritic(cfg.feature_dim, action_dim, cfg.hidden_dim).to(self.device)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.temperature = Temperature(sac.init_temperature).to(self.device)
+        self.target_entropy = -float(action_dim)
+        if callable(objectives):
+            objectives = objectives(self.encoder.repr_dim)
+        self.objectives = nn.ModuleList(objectives).to(self.device)
+        self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
+        self.alpha_opt = torch.optim.Adam(self.temperature.parameters(), lr=sac.alpha_lr,
+                                          betas=(sac.alpha_beta, 0.999))
+        objective_params = [p for p in self.objectives.parameters() if p.requires_grad]
+        self.objective_opt = torch.optim.Adam(objective_params, lr=cfg.lr) if objective_params else None
+        self.num_updates = 0
+
+    @property
+    def alpha(self):
+        return self.temperature.log_alpha.exp()
+
+    def modules(self):
+        return {"encoder": self.encoder, "encoder_target": self.encoder_target, "actor": self.actor,
+                "critic": self.critic, "critic_target": self.critic_target, "objectives": self.objectives,
+                "temperature": self.temperature}
+
+    def optimizers(self):
+        optimizers = {"encoder_opt": self.encoder_opt, "critic_opt": self.critic_opt, "actor_opt": self.actor_opt,
+                      "alpha_opt": self.alpha_opt}
+        if self.objective_opt is not None:
+            optimizers["objective_opt"] = self.objective_opt
+        return optimizers
+
+    def updates_at(self, step, seed_steps, every):
+        if self.burst and seed_steps and step == seed_steps:
+            return seed_steps  # DBC/Kemertas: init_steps updates at once when the seed phase ends
+        return super().updates_at(step, seed_steps, every)
+
+    # --- acting ---
+    @torch.no_grad()
+    def act(self, obs, step, eval_mode, proprio=None):
+        if proprio is not None:
+            raise ValueError("the SAC backbone fuses no proprioception: pass proprio=false")
+        obs = torch.as_tensor(obs, device=self.device).unsqueeze(0)
+        dist = self.actor(self.encoder(obs))
+        action = dist.mode if eval_mode else dist.rsample()[0]
+        return action.float().cpu().numpy()[0]
+
+    # --- learning ---
+    def update(self, batch, step):
+        batch = batch.to(self.device)
+        z = self.encoder(batch.obs)
+        with torch.no_grad():
+            next_action, next_log_prob = self.actor(self.encoder(batch.next_obs)).rsample()
+            target_q1, target_q2 = self.critic_target(self.encoder_target(batch.next_obs), next_action)
+            next_value = torch.min(target_q1, target_q2) - self.alpha * next_log_prob
+            target_q = batch.reward + batch.discount * next_value
+        q1, q2 = self.critic(z, batch.action)
+        loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
+        metrics = {"critic_loss": loss.detach(), "critic_q1": q1.detach().mean(), "critic_q2": q2.detach().mean(),
+                   "critic_target_q": target_q.mean(), "batch_reward": batch.reward.mean()}
+        encoded = Encoded(h=z, trunk=z)
+        for objective in self.objectives:
+            objective_loss, objective_metrics = objective.loss(self, encoded, batch, step)
+            loss = loss + objective_loss
+            metrics.update(objective_metrics)
+        optimizers = [self.encoder_opt, self.critic_opt] + ([self.objective_opt] if self.objective_opt else [])
+        for optimizer in optimizers:
+            optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        for optimizer in optimizers:
+            optimizer.step()
+
+        if self.num_updates % self.actor_update_freq == 0:
+            metrics.update(self.update_actor_and_alpha(z.detach()))
+        if self.num_updates % self.target_update_freq == 0:
+            self.soft_update_targets()
+        self.num_updates += 1
+        return metrics
+
+    def update_actor_and_alpha(self, z):
+        action, log_prob = self.actor(z).rsample()
+        q1, q2 = self.critic(z, action)
+        actor_loss = (self.alpha.detach() * log_prob - torch.min(q1, q2)).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward(inputs=list(self.actor.parameters()))
+        self.actor_opt.step()
+        alpha_loss = (self.alpha * (-log_prob.detach() - self.target_entropy)).mean()
+        self.alpha_opt.zero_grad(set_to_none=True)
+        alpha_loss.backward()
+        self.alpha_opt.step()
+        return {"actor_loss": actor_loss.detach(), "actor_logprob": log_prob.detach().mean(),
+                "alpha_loss": alpha_loss.detach(), "alpha": self.alpha.detach()}
+
+    @torch.no_grad()
+    def soft_update_targets(self):
+        for online, target, tau in ((self.critic, self.critic_target, self.tau),
+                                    (self.encoder, self.encoder_target, self.encoder_tau)):
+            torch._foreach_lerp_(list(target.parameters()) + list(target.buffers()),
+                                 list(online.parameters()) + list(online.buffers()), tau)
+
+
+class Temperature(nn.Module):
+    """SAC's entropy temperature alpha, learned as log alpha."""
+
+    def __init__(self, initial):
+        super().__init__()
+        self.log_alpha = nn.Parameter(torch.tensor(math.log(initial)))

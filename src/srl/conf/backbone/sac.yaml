@@ -1,0 +1,10 @@
+# @package _global_
+# SAC as DBC and Kemertas et al. train it (spec/algorithms.md 5.5; srl/agents/sac.py): their learning rates,
+# widths, EMA rate, one-step targets and one update per step, over whatever the task preset set.
+backbone:
+  name: sac
+lr: 1e-3
+hidden_dim: 256
+critic_target_tau: 0.005
+nstep: 1
+update_every_steps: 1

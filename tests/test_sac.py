@@ -1,0 +1,146 @@
+"""The SAC backbone: its target and losses by hand, the update cadences, the burst, objectives on it, runs."""
+
+import copy
+import csv
+import math
+
+import pytest
+import torch
+
+from srl.agents import SACAgent, make_agent
+from srl.config import load_config
+from srl.data.replay import Batch
+from srl.errors import UserError
+from srl.train.trainer import Trainer
+
+SMALL = ["backbone=sac", "hidden_dim=32", "task=gym/sparse_pendulum"]
+
+
+def sac_agent(overrides=(), seed=0, obs_dim=3):
+    torch.manual_seed(seed)
+    return make_agent(load_config(SMALL + list(overrides)), (obs_dim,), torch.float32, 1, "cpu")
+
+
+def batch(size=16, obs_dim=3, seed=1, window=0):
+    g = torch.Generator().manual_seed(seed)
+    b = Batch(obs=torch.randn(size, obs_dim, generator=g), action=torch.rand(size, 1, generator=g) * 2 - 1,
+              reward=torch.rand(size, 1, generator=g), discount=torch.full((size, 1), 0.99),
+              next_obs=torch.randn(size, obs_dim, generator=g))
+    if window:
+        b.window_obs = torch.randn(size, window, obs_dim, generator=g)
+        b.window_action = torch.rand(size, window, 1, generator=g) * 2 - 1
+        b.window_reward = torch.rand(size, window, generator=g)
+        b.window_mask = torch.ones(size, window)
+    return b
+
+
+def test_the_preset_and_the_networks():
+    agent = sac_agent()
+    assert isinstance(agent, SACAgent) and not agent.augment
+    cfg = load_config(SMALL)
+    assert (cfg.lr, cfg.nstep, cfg.update_every_steps, cfg.critic_target_tau) == (1e-3, 1, 1, 0.005)
+    # Kemertas' MLP encoder: Linear-LeakyReLU x 2, Linear, 50-d; one encoder for actor and critic.
+    kinds = [type(m).__name__ for m in agent.encoder.head]
+    assert kinds == ["Linear", "LeakyReLU", "Linear", "LeakyReLU", "Linear"] and agent.encoder.repr_dim == 50
+    assert agent.alpha.item() == pytest.approx(0.01)
+    with pytest.raises(UserError, match="agent=drm is a mechanism of the DrQ-v2 backbone"):
+        load_config(SMALL + ["agent=drm"])
+
+
+def test_the_critic_target_and_loss_by_hand():
+    agent = sac_agent()
+    twin = copy.deepcopy(agent)
+    b = batch()
+    torch.manual_seed(3)
+    metrics = agent.update(copy.deepcopy(b), 5000)
+    torch.manual_seed(3)
+    with torch.no_grad():
+        dist = twin.actor(twin.encoder(b.next_obs))
+        noise = torch.randn_like(dist.mean)  # the draw rsample makes
+        u = dist.mean + noise * dist.log_std.exp()
+        next_action = torch.tanh(u)
+        log_prob = dist.log_prob_of_pre_squash(u)
+        q1t, q2t = twin.critic_target(twin.encoder_target(b.next_obs), next_action)
+        target = b.reward + b.discount * (torch.min(q1t, q2t) - 0.01 * log_prob)
+        q1, q2 = twin.critic(twin.encoder(b.obs), b.action)
+        loss = ((q1 - target) ** 2).mean() + ((q2 - target) ** 2).mean()
+    assert metrics["critic_target_q"].item() == pytest.approx(target.mean().item(), rel=1e-5)
+    assert metrics["critic_loss"].item() == pytest.approx(loss.item(), rel=1e-5)
+
+
+def test_actor_temperature_and_targets_step_every_second_update():
+    agent = sac_agent()
+    params = lambda m: [p.detach().clone() for p in m.parameters()]  # noqa: E731
+    actor0, target0, enc_target0, critic0 = (params(m) for m in
+                                             (agent.actor, agent.critic_target, agent.encoder_target, agent.critic))
+    alpha0 = agent.alpha.item()
+    metrics = agent.update(batch(seed=1), 5000)  # update 0: actor, temperature and targets move
+    assert "actor_loss" in metrics and agent.alpha.item() != alpha0
+    assert all(not torch.equal(a, b) for a, b in zip(actor0, params(agent.actor)))
+    critic1 = params(agent.critic)
+    for before, after, online in zip(target0, params(agent.critic_target), critic1):
+        torch.testing.assert_close(after, before + 0.005 * (online - before))
+    assert all(not torch.equal(a, b) for a, b in zip(enc_target0, params(agent.encoder_target)))
+    actor1, target1 = params(agent.actor), params(agent.critic_target)
+    metrics = agent.update(batch(seed=2), 5001)  # update 1: the critic only
+    assert "actor_loss" not in metrics
+    assert all(torch.equal(a, b) for a, b in zip(actor1, params(agent.actor)))
+    assert all(torch.equal(a, b) for a, b in zip(target1, params(agent.critic_target)))
+    assert all(not torch.equal(a, b) for a, b in zip(critic1, params(agent.critic)))
+    assert all(not torch.equal(a, b) for a, b in zip(critic0, critic1))  # and it moved at update 0 too
+
+
+def test_the_burst_of_updates_after_the_seed_phase():
+    agent = sac_agent()
+    assert [agent.updates_at(s, 1000, 1) for s in (999, 1000, 1001)] == [0, 1000, 1]
+    assert sac_agent(["sac.burst=false"]).updates_at(1000, 1000, 1) == 1
+
+
+def test_the_temperature_moves_towards_the_target_entropy():
+    agent = sac_agent(["sac.init_temperature=1.0"])
+    # log pi > -H_target = 1 (a narrow policy) raises alpha; a wide one lowers it.
+    with torch.no_grad():
+        agent.actor.policy[-1].bias[1] = -5.0  # log std at its floor: a narrow policy
+    before = agent.alpha.item()
+    agent.update_actor_and_alpha(agent.encoder(batch().obs).detach())
+    assert agent.alpha.item() > before
+
+
+@pytest.mark.parametrize("name", ["srl", "dbc", "kemertas"])
+def test_every_objective_updates_on_sac(name):
+    agent = sac_agent([f"agent={name}"])
+    before = [p.detach().clone() for p in agent.encoder.parameters()]
+    metrics = agent.update(batch(window=agent.window), 5000)
+    loss_key = {"srl": "srl_loss", "dbc": "dbc_loss", "kemertas": "kemertas_loss"}[name]
+    assert math.isfinite(metrics[loss_key].item())
+    assert all(not torch.equal(a, b) for a, b in zip(before, agent.encoder.parameters()))
+
+
+def test_srl_on_sac_trains_on_a_gym_task_and_resumes_its_temperature(tmp_path):
+    overrides = ["agent=srl", "backbone=sac", "task=gym/sparse_pendulum", f"runs_dir={tmp_path}", "batch_size=32",
+                 "hidden_dim=32", "num_seed_frames=200", "num_train_frames=600", "eval_every_frames=300",
+                 "num_eval_episodes=1", "noise_dims=2"]
+    trainer = Trainer(load_config(overrides), quiet=True)
+    run_dir = trainer.run()
+    assert run_dir.parent.name == "srl_sac"
+    with open(run_dir / "train.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    # Burst: 200 updates at step 200, where the seed phase ends, then one at each of steps 201..599.
+    assert [int(r["update"]) for r in rows] == [0, 200 + 199, 200 + 399]
+    assert float(rows[-1]["srl_loss"]) >= 0 and float(rows[-1]["alpha"]) > 0
+    restored = Trainer(load_config(overrides), quiet=True)
+    restored._build()
+    from srl.train import checkpoint
+
+    restored._restore(checkpoint.load(run_dir / "checkpoint.pt"))
+    assert restored.agent.alpha.item() == pytest.approx(trainer.agent.alpha.item())
+    restored.train_env.close()
+    restored.eval_env.close()
+
+
+def test_dbc_on_sac_trains_from_pixels(tiny):
+    run_dir = Trainer(load_config(tiny + ["agent=dbc", "backbone=sac", "num_train_frames=300", "hidden_dim=32"]),
+                      quiet=True).run()
+    with open(run_dir / "train.csv", newline="") as f:
+        last = list(csv.DictReader(f))[-1]
+    assert math.isfinite(float(last["dbc_loss"])) and math.isfinite(float(last["critic_loss"]))
