@@ -32,15 +32,45 @@ def state_batch(size=16, obs_dim=5, seed=1):
                  window_mask=torch.ones(size, 1))
 
 
-def test_with_dbcs_weights_the_bisimulation_loss_is_dbcs():
-    kem = state_agent(["agent=kemertas", "kemertas.model=probabilistic"]).objectives[0]
-    cfg = load_config(SMALL + ["agent=dbc", "dbc.model=probabilistic"])
+def test_with_dbcs_weights_and_the_l2_distance_the_bisimulation_loss_is_dbcs():
+    kem = state_agent(["agent=kemertas", "kemertas.model=probabilistic", "kemertas.distance=l2"]).objectives[0]
+    cfg = load_config(SMALL + ["agent=dbc", "dbc.model=probabilistic", "dbc.distance=l2"])
     dbc = DBCObjective(cfg, 5, 1)
     z, reward = torch.randn(16, 16), torch.rand(16, 1)
     mu, sigma = torch.randn(16, 16), torch.rand(16, 16) + 0.1
     perm = pair_permutation(16, generator=torch.Generator().manual_seed(0))
     assert kem.bisim_loss(z, reward, mu, sigma, perm)[0].item() == pytest.approx(
         dbc.bisim_loss(z, reward, mu, sigma, perm)[0].item())
+
+
+@pytest.mark.parametrize("model", ["deterministic", "probabilistic"])
+def test_their_huber_transition_distance(model):
+    kem = state_agent(["agent=kemertas", f"kemertas.model={model}"]).objectives[0]
+    mu, sigma = torch.randn(8, 16), torch.rand(8, 16)
+    perm = pair_permutation(8, generator=torch.Generator().manual_seed(1))
+    huber = lambda x, y: torch.where((x - y).abs() < 1, 0.5 * (x - y) ** 2, (x - y).abs() - 0.5)  # noqa: E731
+    expected = huber(mu, mu[perm]) + (huber(sigma, sigma[perm]) if model == "probabilistic" else 0)
+    torch.testing.assert_close(kem.transition_distance(mu, sigma, perm), expected)
+
+
+def test_inverse_dynamics_has_its_own_adam_setting():
+    agent = state_agent(["agent=kemertas", "kemertas.id_weight=1.0"])
+    groups = agent.objective_opt.param_groups
+    inverse = set(agent.objectives[0].inverse.parameters())
+    (own,) = [g for g in groups if set(g["params"]) == inverse]
+    assert own["lr"] == 1e-4 and own["weight_decay"] == 1e-5
+    assert all(g["lr"] == 1e-4 and g["weight_decay"] == 0 for g in groups if g is not own)  # cfg.lr 1e-4 here
+
+
+def test_on_sac_the_encoder_itself_is_normed():
+    torch.manual_seed(0)
+    cfg = load_config(["agent=kemertas", "backbone=sac", "task=gym/continuous_cartpole", "kemertas.c_t=0.9"])
+    agent = make_agent(cfg, (4,), torch.float32, 1, "cpu")
+    z = agent.encoder(torch.randn(256, 4) * 1e3)
+    assert z.norm(dim=-1).max() <= 5.0 + 1e-4 and z.norm(dim=-1).max() > 4.9  # what critic and actor read
+    plain = make_agent(load_config(["agent=srl", "backbone=sac", "task=gym/continuous_cartpole"]), (4,),
+                       torch.float32, 1, "cpu")
+    assert plain.encoder.max_norm is None
 
 
 def test_the_target_weights_c_r_and_c_t_and_the_l1_transition_distance():

@@ -11,6 +11,7 @@ from srl.agents.kemertas import KemertasObjective
 from srl.agents.objective import Encoded, Objective
 from srl.agents.sac import SACAgent
 from srl.agents.srl import SRLObjective
+from srl.bisim.norm import max_norm
 from srl.errors import UserError
 
 REGISTRY = {
@@ -37,8 +38,11 @@ def make_agent(cfg, obs_shape, obs_dtype, action_dim, device, proprio_dim=None):
 
         proprio_dim = configured(cfg)
     if cfg.backbone.name == "sac":
+        kem = cfg.kemertas
+        radius = max_norm(kem.c_r, cfg.discount if kem.c_t is None else kem.c_t) if name == "kemertas" and kem.max_norm \
+            else None
         return SACAgent(obs_shape, obs_dtype, action_dim, cfg, device,
-                        objectives=lambda repr_dim: build(cfg, repr_dim, action_dim))
+                        objectives=lambda repr_dim: build(cfg, repr_dim, action_dim), max_norm=radius)
     mechanism = MECHANISMS.get(name)
     return DrQV2Agent(obs_shape, obs_dtype, action_dim, cfg, device,
                       objectives=lambda repr_dim: build(cfg, repr_dim, action_dim), proprio_dim=proprio_dim,

@@ -6,8 +6,16 @@ the objectives read), ``objectives``, ``augment`` (whether pixels get DrQ's rand
 and implements ``act``, ``update``, ``modules`` and ``optimizers``.
 """
 
+import torch
+
 
 class Backbone:
+    def objective_optimizer(self, lr):
+        """One Adam over every objective's parameter groups (an objective may give some their own rate)."""
+        groups = [group for objective in self.objectives for group in objective.param_groups(lr)]
+        groups = [group for group in groups if group["params"]]
+        return torch.optim.Adam(groups, lr=lr) if groups else None
+
     @property
     def window(self):
         return max((objective.window for objective in self.objectives), default=0)

@@ -60,8 +60,7 @@ class DrQV2Agent(Backbone):
         self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.lr)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr)
-        objective_params = [p for p in self.objectives.parameters() if p.requires_grad]
-        self.objective_opt = torch.optim.Adam(objective_params, lr=cfg.lr) if objective_params else None
+        self.objective_opt = self.objective_optimizer(cfg.lr)
         self.precision = cfg.precision
         self.num_updates = 0
         if self.device.type == "cpu":

@@ -5,18 +5,23 @@ On top of DBC's losses (srl/agents/dbc.py), with M = c_R / (2 (1 - c_T)) and pro
     z = proj(z(s_t)),  mu = proj(mu(z, a_t)),  z' = proj(sg z(s_{t+1}))           (max_norm=true, "normed")
     target = c_R d_r(r_i, r_j) + c_T d_P(P_i, P_j)                                   (DBC: c_R = 1, c_T = gamma)
     d_P    = sqrt(||mu_i - mu_j||_p^2 + ||sigma_i - sigma_j||_p^2)   for distance l1 (p = 1) or l2 (p = 2);
-             DBC's per-dimension form for huber_elementwise ("huber", their default)
+             smoothL1(mu_i, mu_j) (+ smoothL1(sigma_i, sigma_j)) per dimension for huber_elementwise
+             ("huber", their default; DBC's sqrt form differs from it)
     L      = coef L_bisim + L_T + L_R + w_ID mean |a_t - g([z, z(s_{t+1})])|        (ID: gradient through both z)
     r     <- r + w_IR min(1/2 mean_d (mu(z(s), a) - z(s'))_d^2, r_max)              before storage, every step
 
-On the DrQ-v2 backbone the default latent is the critic trunk's tanh output, whose norm is at most
-sqrt(feature_dim) (7.1): the constraint binds only for radii below that or for ``kemertas.latent=encoder``.
+On the SAC backbone the projection is part of the encoder, as in their code, so critic, actor and targets
+see the projected embedding. On the DrQ-v2 backbone it applies to the objective's latent only; the default
+latent is the critic trunk's tanh output, whose norm is at most sqrt(feature_dim) (7.1), so it binds only for
+radii below that or for ``kemertas.latent=encoder``. Their inverse-dynamics model keeps its own Adam setting
+(lr 1e-4, weight decay 1e-5) as a parameter group of the objectives' optimiser.
 Not reproduced: the projection of the probabilistic model's samples (only its mean is projected), their
 psi-encoder and annealing variants of the intrinsic reward (off in their runs), and the broken
 ``normalize_by_mu_bd`` path of their train.py (spec 5.6).
 """
 
 import torch
+import torch.nn.functional as F
 
 from srl.agents.dbc import DBCObjective
 from srl.bisim.norm import InverseDynamics, intrinsic_reward, max_norm, project_to_ball
@@ -36,6 +41,14 @@ class KemertasObjective(DBCObjective):
         self.gives_reward_bonus = self.ir_weight > 0
         self.inverse = InverseDynamics(self.latent.dim, action_dim) if self.id_weight > 0 else None
 
+    def param_groups(self, lr):
+        """Their inverse-dynamics model has its own Adam setting (lr 1e-4, weight decay 1e-5, spec 5.4)."""
+        if self.inverse is None:
+            return super().param_groups(lr)
+        inverse = set(self.inverse.parameters())
+        rest = [p for p in self.parameters() if p.requires_grad and p not in inverse]
+        return [{"params": rest}, {"params": list(self.inverse.parameters()), "lr": 1e-4, "weight_decay": 1e-5}]
+
     def project(self, x):
         return x if self.radius is None else project_to_ball(x, self.radius)
 
@@ -51,11 +64,16 @@ class KemertasObjective(DBCObjective):
         return self.project(super().next_latent(agent, obs))
 
     def transition_distance(self, mu, sigma, perm):
+        if self.distance == "huber_elementwise":  # their code: smooth-L1 of the means (+ of the stds), per dimension
+            distance = F.smooth_l1_loss(mu, mu[perm], reduction="none")
+            if self.model.probabilistic:
+                distance = distance + F.smooth_l1_loss(sigma, sigma[perm], reduction="none")
+            return distance
         if self.distance == "l1":
             return ((mu - mu[perm]).abs().sum(-1).pow(2) + (sigma - sigma[perm]).abs().sum(-1).pow(2)).sqrt()
         if self.distance == "l2":
             return w2_diagonal_gaussian(mu, sigma, mu[perm], sigma[perm])
-        return super().transition_distance(mu, sigma, perm)
+        raise ValueError(f"kemertas.distance={self.distance} is not one of huber_elementwise, l1, l2")
 
     # --- their additions ---
     def loss(self, agent, encoded, batch, step):

@@ -33,6 +33,10 @@ class Objective(nn.Module, metaclass=abc.ABCMeta):
     def loss(self, agent, encoded, batch, step):
         """Return ``(scalar loss to add to the critic loss, metrics dict of detached scalars)``."""
 
+    def param_groups(self, lr):
+        """Adam parameter groups of this objective: by default all its trainable parameters at ``lr``."""
+        return [{"params": [p for p in self.parameters() if p.requires_grad]}]
+
     def reward_bonus(self, agent, obs, action, next_obs):
         """An intrinsic reward for one transition (stacked observations of one env step), as a float."""
         return 0.0

@@ -13,10 +13,15 @@ Per update, on a batch (s_t, a_t, R_t, Gamma_t, s_{t+n}) with no augmentation:
     every target_update_freq updates: Qbar <- EMA(Q, critic_target_tau), Ebar <- EMA(E, sac.encoder_tau)
 
 The encoder is Kemertas et al.'s MLP on states (Linear-LeakyReLU x 2, Linear: 50-d) and DBC's on pixels
-(DrQ-v2's convs, then Linear-LayerNorm-tanh to 50-d). The critic's trunk is the identity: the encoder's
+(DrQ-v2's convs, then Linear-LayerNorm to 50-d), projected onto a ball with ``agent=kemertas
+kemertas.max_norm=true`` as in their code. The critic's trunk is the identity: the encoder's
 output is the latent objectives shape. After the seed phase comes a burst of as many updates as seed steps
 (``sac.burst``), then one update every ``update_every_steps``. Deviation: the actor and target cadences
 count updates, where DBC's code counts environment steps (which in its burst updates the actor every time).
+Also different from DBC on pixels: its actor has a Linear-LayerNorm head of its own over the shared convs
+(here actor and critic share the whole encoder, as Kemertas' MLP encoders do), it takes a second encoder
+step for the bisimulation losses (here one backward), and its convs see obs / 255 without the -0.5 shift.
+The pendulum's log pi is that of the normalised action in [-1, 1] (theirs of the torque: -log 2 per step).
 """
 
 import copy
@@ -28,6 +33,7 @@ import torch.nn.functional as F
 
 from srl.agents.backbone import Backbone
 from srl.agents.objective import Encoded
+from srl.bisim.norm import project_to_ball
 from srl.nets.actor_critic import mlp
 from srl.nets.encoders import PixelEncoder
 from srl.nets.init import weight_init
@@ -35,14 +41,15 @@ from srl.nets.squashed_normal import SquashedNormal, bounded_log_std
 
 
 class SACEncoder(nn.Module):
-    """E(s) -> 50-d: Kemertas' MLP encoder on states, DBC's conv encoder with a Linear-LN-tanh head on pixels."""
+    """E(s) -> 50-d: Kemertas' MLP encoder on states, DBC's conv encoder with a Linear-LayerNorm head on pixels;
+    with ``max_norm`` M, projected onto the ball of radius M (Kemertas' normed encoder)."""
 
-    def __init__(self, obs_shape, obs_dtype, feature_dim, channels_last=True):
+    def __init__(self, obs_shape, obs_dtype, feature_dim, channels_last=True, max_norm=None):
         super().__init__()
+        self.max_norm = max_norm
         if obs_dtype == torch.uint8 and len(obs_shape) == 3:
             self.convs = PixelEncoder(obs_shape, channels_last=channels_last)
-            self.head = nn.Sequential(nn.Linear(self.convs.repr_dim, feature_dim), nn.LayerNorm(feature_dim),
-                                      nn.Tanh())
+            self.head = nn.Sequential(nn.Linear(self.convs.repr_dim, feature_dim), nn.LayerNorm(feature_dim))
         else:
             self.convs = None
             self.head = nn.Sequential(nn.Linear(obs_shape[0], feature_dim), nn.LeakyReLU(),
@@ -52,7 +59,8 @@ class SACEncoder(nn.Module):
         self.repr_dim = feature_dim
 
     def forward(self, obs):
-        return self.head(self.convs(obs) if self.convs is not None else obs.float())
+        z = self.head(self.convs(obs) if self.convs is not None else obs.float())
+        return z if self.max_norm is None else project_to_ball(z, self.max_norm)
 
 
 class SACActor(nn.Module):
@@ -85,7 +93,7 @@ class SACCritic(nn.Module):
 
 
 class SACAgent(Backbone):
-    def __init__(self, obs_shape, obs_dtype, action_dim, cfg, device, objectives=()):
+    def __init__(self, obs_shape, obs_dtype, action_dim, cfg, device, objectives=(), max_norm=None):
         sac = cfg.sac
         self.device = torch.device(device)
         self.pixels = obs_dtype == torch.uint8
@@ -93,7 +101,7 @@ class SACAgent(Backbone):
         self.tau, self.encoder_tau = cfg.critic_target_tau, sac.encoder_tau
         self.actor_update_freq, self.target_update_freq = sac.actor_update_freq, sac.target_update_freq
         self.burst = sac.burst
-        self.encoder = SACEncoder(obs_shape, obs_dtype, cfg.feature_dim, cfg.channels_last).to(self.device)
+        self.encoder = SACEncoder(obs_shape, obs_dtype, cfg.feature_dim, cfg.channels_last, max_norm).to(self.device)
         self.encoder_target = copy.deepcopy(self.encoder).requires_grad_(False)
         self.actor = SACActor(cfg.feature_dim, action_dim, cfg.hidden_dim).to(self.device)
         self.critic = SACCritic(cfg.feature_dim, action_dim, cfg.hidden_dim).to(self.device)
@@ -108,8 +116,7 @@ class SACAgent(Backbone):
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
         self.alpha_opt = torch.optim.Adam(self.temperature.parameters(), lr=sac.alpha_lr,
                                           betas=(sac.alpha_beta, 0.999))
-        objective_params = [p for p in self.objectives.parameters() if p.requires_grad]
-        self.objective_opt = torch.optim.Adam(objective_params, lr=cfg.lr) if objective_params else None
+        self.objective_opt = self.objective_optimizer(cfg.lr)
         self.num_updates = 0
 
     @property
