@@ -46,6 +46,11 @@ def test_overrides_win_over_presets():
     (["task=dmc/walker_fly"], "unknown task"),
     (["task=gym/foo"], "unknown task"),
     (["agent=ppo"], "unknown agent"),
+    (["backbone=ppo"], "unknown backbone 'ppo': choose one of drqv2, sac"),
+    (["drm.expectile=1.5"], "drm.expectile"),
+    (["drm.min_perturb_factor=0.9", "drm.max_perturb_factor=0.5"], "exceeds drm.max_perturb_factor"),
+    (["kemertas.ir_weight=-1"], "kemertas.ir_weight"),
+    (["sac.actor_update_freq=0"], "sac.actor_update_freq"),
     (["batch_size=-4"], "batch_size"),
     (["batch_size=abc"], "batch_size"),
     (["frame_stack=0"], "frame_stack"),
@@ -64,6 +69,13 @@ def test_bad_values_are_refused_with_one_sentence(overrides, words):
     message = str(info.value)
     assert words in message
     assert "\n" not in message
+
+
+def test_only_a_task_refusal_lists_the_suites():
+    for override, listed in (("task=dmc/nope", True), ("agent=nope", False), ("backbone=nope", False)):
+        with pytest.raises(UserError) as info:
+            load_config([override])
+        assert ("suites:" in str(info.value)) == listed, override
 
 
 def test_cli_prints_one_sentence_and_creates_nothing(tmp_path):

@@ -361,7 +361,7 @@ def _check_group_choices(overrides):
         key, _, value = override.partition("=")
         key = key.lstrip("+~")
         if key in ("agent", "task", "backbone") and value not in available(key):
-            hint = "" if key == "agent" else f" (suites: {', '.join(sorted({t.split('/')[0] for t in available('task')}))})"
+            hint = "" if key != "task" else f" (suites: {', '.join(sorted({t.split('/')[0] for t in available('task')}))})"
             raise UserError(f"unknown {key} {value!r}: choose one of {', '.join(available(key))}{hint}")
 
 
