@@ -33,6 +33,23 @@ class Backbone:
         return sum(objective.reward_bonus(self, obs, action, next_obs) for objective in self.objectives
                    if objective.gives_reward_bonus)
 
+    def add_objective_losses(self, loss, encoded, batch, step, metrics):
+        """The critic loss plus every objective's, on the same encoding; their metrics join ``metrics``."""
+        for objective in self.objectives:
+            objective_loss, objective_metrics = objective.loss(self, encoded, batch, step)
+            loss = loss + objective_loss
+            metrics.update(objective_metrics)
+        return loss
+
+    def step_encoder_and_critic(self, loss):
+        """One backward of the summed loss; steps the encoder's, the critic's and the objectives' Adam."""
+        optimizers = [self.encoder_opt, self.critic_opt] + ([self.objective_opt] if self.objective_opt else [])
+        for optimizer in optimizers:
+            optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        for optimizer in optimizers:
+            optimizer.step()
+
     def updates_at(self, step, seed_steps, every):
         """Gradient steps to make at agent step ``step``: one every ``every`` steps after the seed phase."""
         return int(step >= seed_steps and step % every == 0)

@@ -128,19 +128,8 @@ class DrQV2Agent(Backbone):
             critic_loss, critic_metrics = self.critic_loss(z, batch.action, batch.reward, batch.discount, next_h,
                                                            step, batch.proprio, batch.next_proprio)
             metrics.update(critic_metrics)
-            loss = critic_loss
-            encoded = Encoded(h=h, trunk=z)
-            for objective in self.objectives:
-                objective_loss, objective_metrics = objective.loss(self, encoded, batch, step)
-                loss = loss + objective_loss
-                metrics.update(objective_metrics)
-
-        optimizers = [self.encoder_opt, self.critic_opt] + ([self.objective_opt] if self.objective_opt else [])
-        for optimizer in optimizers:
-            optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        for optimizer in optimizers:
-            optimizer.step()
+            loss = self.add_objective_losses(critic_loss, Encoded(h=h, trunk=z), batch, step, metrics)
+        self.step_encoder_and_critic(loss)
 
         metrics.update(self.update_actor(h.detach(), step, batch.proprio, actor_mean))
         self.soft_update_target()

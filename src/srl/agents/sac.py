@@ -163,17 +163,8 @@ class SACAgent(Backbone):
         loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
         metrics = {"critic_loss": loss.detach(), "critic_q1": q1.detach().mean(), "critic_q2": q2.detach().mean(),
                    "critic_target_q": target_q.mean(), "batch_reward": batch.reward.mean()}
-        encoded = Encoded(h=z, trunk=z)
-        for objective in self.objectives:
-            objective_loss, objective_metrics = objective.loss(self, encoded, batch, step)
-            loss = loss + objective_loss
-            metrics.update(objective_metrics)
-        optimizers = [self.encoder_opt, self.critic_opt] + ([self.objective_opt] if self.objective_opt else [])
-        for optimizer in optimizers:
-            optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        for optimizer in optimizers:
-            optimizer.step()
+        loss = self.add_objective_losses(loss, Encoded(h=z, trunk=z), batch, step, metrics)
+        self.step_encoder_and_critic(loss)
 
         if self.num_updates % self.actor_update_freq == 0:
             metrics.update(self.update_actor_and_alpha(z.detach()))
