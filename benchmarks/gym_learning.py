@@ -1,15 +1,20 @@
-"""DrQ-v2 and SRL on the sparse Gym tasks with distractor dimensions: evaluation curves and final returns.
+"""Methods side by side on the sparse Gym tasks with distractor dimensions: evaluation curves and final returns.
 
-    python benchmarks/gym_learning.py                    # 2 tasks x Nm 1, 3 x 2 agents x 3 seeds, ~1 h on 2 cores
+    python benchmarks/gym_learning.py                    # DrQ-v2 and SRL, 2 tasks x Nm 1, 3 x 3 seeds
     python benchmarks/gym_learning.py --noise-dims 1 2 3 --cartpole-frames 50000 --pendulum-frames 100000
+    python benchmarks/gym_learning.py --prefix fig12 --noise-dims 1 2 3 --seeds 5 --extra backbone=sac \
+        --methods srl kemertas kemertas_nonorm:kemertas,kemertas.max_norm=false   # Figure 12, on SAC
+
+A method is an agent name, or ``label:agent,key=value,...`` for a variant with its own overrides (its runs
+go to an experiment of their own, ``<prefix>_<label>_nm<N>``).
 
 The CPU-scale learning check of the suites issue: every (task, Nm, agent, seed) is one ``srl train`` run
 from the task's preset, ``--workers`` at a time with one thread each. At the presets' widths (hidden_dim
 1024, batch 512) one update takes ~170 ms on one core, so a 50k-frame cartpole run would take over an hour:
 the check runs hidden_dim 256 and shorter budgets (``--cartpole-frames``, ``--pendulum-frames``) with the
 noise schedule shortened to match, which is stated with the results. Runs that finished before are reused.
-Evaluation is on the dense task, as in [KEM] (ambiguity 23). Writes ``gym_learning.png`` (one panel per
-task and Nm) next to the runs.
+Evaluation is on the dense task, as in [KEM] (ambiguity 23). Writes ``<prefix>.png`` (one panel per task and Nm) in
+``--runs-dir``.
 """
 
 import argparse
@@ -21,9 +26,20 @@ from objective_learning import plot_curves, run, summary
 TASKS = {"gym/continuous_cartpole": "cartpole_frames", "gym/sparse_pendulum": "pendulum_frames"}
 
 
+def parse_method(text):
+    """``srl`` -> ("srl", ("srl", [])); ``nonorm:kemertas,kemertas.max_norm=false`` -> ("nonorm", ("kemertas",
+    ["kemertas.max_norm=false"]))."""
+    label, _, spec = text.partition(":")
+    if not spec:
+        return label, (label, [])
+    agent, *overrides = spec.split(",")
+    return label, (agent, overrides)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--agents", nargs="+", default=["drqv2", "srl"])
+    parser.add_argument("--methods", nargs="+", default=["drqv2", "srl"])
+    parser.add_argument("--prefix", default="gym_learning", help="experiment names: <prefix>_nm<N>")
     parser.add_argument("--noise-dims", nargs="+", type=int, default=[1, 3])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--cartpole-frames", type=int, default=20_000)
@@ -41,15 +57,19 @@ def main():
         return frames, [f"noise_dims={nm}", f"hidden_dim={args.hidden_dim}",
                         f"stddev_schedule=linear(1.0,0.1,{decay})", *args.extra]
 
+    methods = dict(parse_method(m) for m in args.methods)  # label -> (agent, overrides)
+    labels = list(methods)
     seeds = range(1, args.seeds + 1)
     # The longest runs first, so that the two workers finish together.
-    jobs = [(task, nm, agent, seed) for task in reversed(TASKS) for agent in reversed(args.agents)
+    jobs = [(task, nm, label, seed) for task in reversed(TASKS) for label in reversed(labels)
             for nm in args.noise_dims for seed in seeds]
 
     def one(job):
-        task, nm, agent, seed = job
+        task, nm, label, seed = job
         frames, overrides = setting(task, nm)
-        return run(agent, seed, task, frames, args.runs_dir, f"gym_learning_nm{nm}", overrides)
+        agent, extra = methods[label]
+        experiment = f"{args.prefix}_nm{nm}" if not extra else f"{args.prefix}_{label}_nm{nm}"
+        return run(agent, seed, task, frames, args.runs_dir, experiment, [*overrides, *extra])
 
     with ThreadPoolExecutor(args.workers) as pool:
         outcomes = dict(zip(jobs, pool.map(one, jobs)))
@@ -63,16 +83,16 @@ def main():
                              squeeze=False)
     for row, task in enumerate(TASKS):
         for col, nm in enumerate(args.noise_dims):
-            group = {(agent, seed): outcomes[task, nm, agent, seed] for agent in args.agents for seed in seeds}
+            group = {(label, seed): outcomes[task, nm, label, seed] for label in labels for seed in seeds}
             results = {key: curve for key, (curve, _) in group.items()}
             frames, overrides = setting(task, nm)
             print(f"\n{task}, Nm = {nm}, {frames} frames, {args.seeds} seeds, {' '.join(overrides)}")
-            print(summary(results, group, args.agents, seeds))
+            print(summary(results, group, labels, seeds))
             ax = axes[row][col]
-            plot_curves(ax, results, args.agents)
+            plot_curves(ax, results, labels)
             ax.set_title(f"{task.split('/')[1]}, Nm = {nm}")
     fig.tight_layout()
-    path = Path(args.runs_dir) / "gym_learning.png"
+    path = Path(args.runs_dir) / f"{args.prefix}.png"
     fig.savefig(path, dpi=110)
     print(f"curves: {path}")
 

@@ -33,7 +33,10 @@ def run(agent, seed, task, frames, runs_dir, experiment, setting, quiet=False):
                             capture_output=True, text=True)
     if result.returncode != 0:
         raise RuntimeError(f"{agent} seed {seed} failed: {result.stderr.strip().splitlines()[-1:]}")
-    run_dir = Path(runs_dir) / experiment / task / agent / f"seed{seed}"
+    from srl.config import load_config
+    from srl.train.trainer import run_directory
+
+    run_dir = run_directory(load_config(overrides))  # <agent>_sac on the SAC backbone
     with open(run_dir / "eval.csv", newline="") as f:
         curve = [(int(r["frame"]), float(r["episode_reward"])) for r in csv.DictReader(f)]
     with open(run_dir / "train.csv", newline="") as f:
@@ -78,14 +81,15 @@ def summary(results, outcomes, agents, seeds):
     """Per agent: final and best evaluation return (mean, per seed), and when training first found reward."""
     # On a sparse task the eval return can stay 0 for every agent; how often training episodes found any
     # reward at all, and how early, tells exploration apart.
-    lines = [f"{'agent':<8}{'final mean':>11}{'final per seed':>18}{'best mean':>10}{'best per seed':>18}"
+    width = max(8, *(len(agent) + 1 for agent in agents))
+    lines = [f"{'agent':<{width}}{'final mean':>11}{'final per seed':>18}{'best mean':>10}{'best per seed':>18}"
              f"{'rewarded train episodes':>25}{'first at frame':>22}"]
     for agent in agents:
         finals = [results[agent, s][-1][1] for s in seeds]
         bests = [max(r for _, r in results[agent, s]) for s in seeds]
         rewarded = [len(outcomes[agent, s][1]) for s in seeds]
         first = [str(outcomes[agent, s][1][0]) if outcomes[agent, s][1] else "-" for s in seeds]
-        lines.append(f"{agent:<8}{sum(finals) / len(finals):>11.1f}{' '.join(f'{v:.0f}' for v in finals):>18}"
+        lines.append(f"{agent:<{width}}{sum(finals) / len(finals):>11.1f}{' '.join(f'{v:.0f}' for v in finals):>18}"
                      f"{sum(bests) / len(bests):>10.1f}{' '.join(f'{v:.0f}' for v in bests):>18}"
                      f"{' '.join(map(str, rewarded)):>25}{' '.join(first):>22}")
     return "\n".join(lines)

@@ -243,7 +243,8 @@ def test_robotics_keys_are_refused_elsewhere_with_one_sentence():
         load_config(["task=adroit/pen", "reward=shaped"])
     with pytest.raises(UserError, match="proprio=true fuses Adroit's hand state; dmc/walker_walk has none"):
         load_config(["task=dmc/walker_walk", "proprio=true"])
-    assert load_config(["task=adroit/hammer"]).proprio and not load_config(["task=adroit/hammer", "proprio=false"]).proprio
+    assert load_config(["task=adroit/hammer"]).proprio
+    assert not load_config(["task=adroit/hammer", "proprio=false"]).proprio
     with pytest.raises(UserError, match="already holds it: pass proprio=false with obs=states"):
         load_config(["task=adroit/hammer", "obs=states"])
     assert load_config(["task=adroit/hammer", "obs=states", "proprio=false"]).obs == "states"

@@ -316,7 +316,8 @@ def _validate_objectives(cfg):
     for key in ("srl.model_hidden_dim", "srl.noise_hidden_dim", "dbc.model_hidden_dim"):
         if OmegaConf.select(cfg, key) < 1:
             raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be at least 1")
-    for key in ("drm.expectile", "drm.dormant_threshold", "drm.dormant_std_scale", "drm.target_dormant_ratio", "drm.target_lambda",
+    for key in ("drm.expectile", "drm.dormant_threshold", "drm.dormant_std_scale", "drm.target_dormant_ratio",
+                "drm.target_lambda",
                 "drm.min_perturb_factor", "drm.max_perturb_factor"):
         if not 0 <= OmegaConf.select(cfg, key) <= 1:
             raise UserError(f"{key}={OmegaConf.select(cfg, key)} must lie in [0, 1]")
@@ -361,7 +362,8 @@ def _check_group_choices(overrides):
         key, _, value = override.partition("=")
         key = key.lstrip("+~")
         if key in ("agent", "task", "backbone") and value not in available(key):
-            hint = "" if key != "task" else f" (suites: {', '.join(sorted({t.split('/')[0] for t in available('task')}))})"
+            suites = sorted({t.split("/")[0] for t in available("task")})
+            hint = f" (suites: {', '.join(suites)})" if key == "task" else ""
             raise UserError(f"unknown {key} {value!r}: choose one of {', '.join(available(key))}{hint}")
 
 

@@ -39,8 +39,9 @@ def make_agent(cfg, obs_shape, obs_dtype, action_dim, device, proprio_dim=None):
         proprio_dim = configured(cfg)
     if cfg.backbone.name == "sac":
         kem = cfg.kemertas
-        radius = max_norm(kem.c_r, cfg.discount if kem.c_t is None else kem.c_t) if name == "kemertas" and kem.max_norm \
-            else None
+        radius = None
+        if name == "kemertas" and kem.max_norm:  # their normed encoder: the ball is part of it
+            radius = max_norm(kem.c_r, cfg.discount if kem.c_t is None else kem.c_t)
         return SACAgent(obs_shape, obs_dtype, action_dim, cfg, device,
                         objectives=lambda repr_dim: build(cfg, repr_dim, action_dim), max_norm=radius)
     mechanism = MECHANISMS.get(name)

@@ -10,8 +10,9 @@ Per update, on a batch (s_t, a_t, R_t, Gamma_t, s_{t+n}) whose frames are augmen
 
 Objectives add their losses to L_Q before the one backward, reading the same h and z (computed once);
 the actor never trains the encoder. A mechanism (srl/agents/mechanism.py: DrM) changes the std, the
-bootstrap value and when the networks are reset, through hooks called in the order that file gives. With ``proprio_dim`` > 0 (Adroit's hand state, ambiguity 20) actor and
-critic fuse q_t (q_{t+n} in the target) after their trunks, DrM's way; z stays the image feature.
+bootstrap value and when the networks are reset, through hooks called in the order that file gives.
+With ``proprio_dim`` > 0 (Adroit's hand state, ambiguity 20) actor and critic fuse q_t (q_{t+n} in the
+target) after their trunks, DrM's way; z stays the image feature.
 """
 
 import contextlib
