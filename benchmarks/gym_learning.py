@@ -1,6 +1,6 @@
 """Methods side by side on the sparse Gym tasks with distractor dimensions: evaluation curves and final returns.
 
-    python benchmarks/gym_learning.py                    # DrQ-v2 and SRL, 2 tasks x Nm 1, 3 x 3 seeds
+    python benchmarks/gym_learning.py       # DrQ-v2 and SRL, 2 tasks x Nm 1, 3 x 3 seeds: ~100 min on 2 cores
     python benchmarks/gym_learning.py --noise-dims 1 2 3 --cartpole-frames 50000 --pendulum-frames 100000
     python benchmarks/gym_learning.py --prefix fig12 --noise-dims 1 2 3 --seeds 5 --extra backbone=sac \
         --methods srl kemertas kemertas_nonorm:kemertas,kemertas.max_norm=false   # Figure 12, on SAC

@@ -15,10 +15,12 @@ import csv
 import os
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+_HYDRA = threading.Lock()
 SETTING = ["obs=states", "frame_stack=1", "hidden_dim=256", "eval_every_frames=10000", "num_eval_episodes=5",
            "stddev_schedule=linear(1.0,0.1,25000)"]
 
@@ -36,7 +38,8 @@ def run(agent, seed, task, frames, runs_dir, experiment, setting, quiet=False):
     from srl.config import load_config
     from srl.train.trainer import run_directory
 
-    run_dir = run_directory(load_config(overrides))  # <agent>_sac on the SAC backbone
+    with _HYDRA:  # Hydra's global state serves one composition at a time
+        run_dir = run_directory(load_config(overrides))  # <agent>_sac on the SAC backbone
     with open(run_dir / "eval.csv", newline="") as f:
         curve = [(int(r["frame"]), float(r["episode_reward"])) for r in csv.DictReader(f)]
     with open(run_dir / "train.csv", newline="") as f:
