@@ -6,9 +6,10 @@
    every sample is checked against the episodes it came from (frame stack, n-step return, discount).
 2. The DrQ-v2 update at batch 256 on 9x84x84, fp32 and bf16, on the GPU: ms per update, and the ratio to
    the same update on this machine's CPU measured in the same run.
-3. The SRL and DBC updates on the GPU (fp32 and bf16), each as a ratio to the DrQ-v2 update just measured.
+3. The SRL, DBC, DrM and Kemertas et al. updates on the GPU (fp32 and bf16), each as a ratio to the DrQ-v2
+   update just measured.
 4. A 4000-frame training run on dmc/cartpole_balance pixels with device=cuda replay_device=same, for
-   agent=drqv2 and agent=srl.
+   agent=drqv2, agent=srl and agent=drm, and a 2000-frame agent=srl backbone=sac run on gym/sparse_pendulum.
 """
 
 import os
@@ -57,13 +58,14 @@ def time_update(device, precision, repeats=10, agent_name="drqv2"):
                   window_action=torch.rand(256, window, 6, device=device) * 2 - 1,
                   window_reward=torch.rand(256, window, device=device), window_mask=torch.ones(256, window,
                                                                                              device=device))
-    agent.update(batch, 10**6)
+    step = 10**6 + 2  # past every schedule, and not one of DrM's perturbation steps
+    agent.update(batch, step)
     best = float("inf")
     for _ in range(repeats):
         if device.type == "cuda":
             torch.cuda.synchronize()
         started = time.perf_counter()
-        agent.update(batch, 10**6)
+        agent.update(batch, step)
         if device.type == "cuda":
             torch.cuda.synchronize()
         best = min(best, time.perf_counter() - started)
@@ -80,18 +82,20 @@ def main():
     for precision in ("fp32", "bf16"):
         on_gpu, on_cpu = time_update(gpu, precision), time_update(torch.device("cpu"), precision, repeats=2)
         print(f"update {precision}: {on_gpu:.1f} ms on cuda, {on_cpu:.0f} ms on cpu, cpu/gpu = {on_cpu / on_gpu:.1f}")
-        for name in ("srl", "dbc"):
+        targets = {"srl": " (target <= 1.15)", "drm": " (target <= 1.1)"}
+        for name in ("srl", "dbc", "drm", "kemertas"):
             objective = time_update(gpu, precision, agent_name=name)
             print(f"  {name} update {precision}: {objective:.1f} ms on cuda, {objective / on_gpu:.2f} of drqv2"
-                  + (" (target <= 1.15)" if name == "srl" else ""))
-    for name in ("drqv2", "srl"):
+                  + targets.get(name, ""))
+    pixel_run = ["task=dmc/cartpole_balance", "num_train_frames=4000", "num_seed_frames=1000", "fast_render=true"]
+    sac_run = ["backbone=sac", "task=gym/sparse_pendulum", "num_train_frames=2000", "num_seed_frames=500"]
+    for name, overrides in (("drqv2", pixel_run), ("srl", pixel_run), ("drm", pixel_run), ("srl", sac_run)):
         with tempfile.TemporaryDirectory() as runs_dir:
-            cfg = load_config([f"agent={name}", "task=dmc/cartpole_balance", "device=cuda", "replay_device=same",
-                               "num_train_frames=4000", "num_seed_frames=1000", "eval_every_frames=2000",
-                               "num_eval_episodes=1", f"runs_dir={runs_dir}", "fast_render=true"])
+            cfg = load_config([f"agent={name}", *overrides, "device=cuda", "replay_device=same",
+                               "eval_every_frames=2000", "num_eval_episodes=1", f"runs_dir={runs_dir}"])
             started = time.perf_counter()
             run_dir = Trainer(cfg, quiet=True).run()
-            print(f"{name} training run on cuda: {time.perf_counter() - started:.0f} s, "
+            print(f"{name} ({cfg.backbone.name}) training run on cuda: {time.perf_counter() - started:.0f} s, "
                   f"{(run_dir / 'eval.csv').read_text().splitlines()[-1]}")
     return 0
 
