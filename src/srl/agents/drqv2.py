@@ -110,7 +110,7 @@ class DrQV2Agent(Backbone):
         metrics = mechanism.before_update(self, step) if mechanism is not None else {}
         batch = batch.to(self.device)
         obs, next_obs = batch.obs, batch.next_obs
-        if self.pixels:
+        if self.augment:
             obs, next_obs = random_shift(obs), random_shift(next_obs)
         batch.obs, batch.next_obs = obs, next_obs
         with self.autocast():
