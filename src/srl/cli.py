@@ -1,4 +1,4 @@
-"""The ``srl`` command: ``srl train [key=value ...]``, ``srl doctor``, ``srl theory check``."""
+"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl doctor``, ``srl theory check``."""
 
 import argparse
 import sys
@@ -18,6 +18,14 @@ def main(argv=None):
     train = commands.add_parser("train", help="train an agent (resumes if its run directory has a checkpoint)")
     train.add_argument("overrides", nargs="*", help="Hydra-style key=value overrides, e.g. agent=srl seed=3")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
+    table = commands.add_parser("table", help="the paper's Table 4 layout (mean ± std over seeds) from run directories")
+    table.add_argument("dir", help="a directory of runs, e.g. runs/table4")
+    table.add_argument("--metric", default="reward", choices=["reward", "success"])
+    table.add_argument("--protocol", default="best", choices=["best", "final"],
+                       help="best: each seed's best evaluation over training (Table 4); final: its last one")
+    table.add_argument("--format", default="markdown", choices=["markdown", "latex", "csv"])
+    table.add_argument("--save", action="store_true",
+                       help="also write every metric, protocol and format to <dir>/tables/")
     commands.add_parser("doctor", help="render one frame per installed suite; print GL backend and versions")
     theory = commands.add_parser("theory", help="check the paper's theory (Lemma 4.3, Theorems 4.4/4.5) on finite MDPs")
     theory.add_argument("action", choices=["check"])
@@ -33,6 +41,8 @@ def main(argv=None):
     try:
         if args.command == "train":
             return _train(args.overrides + extra, args.quiet)
+        if args.command == "table":
+            return _table(args)
         if args.command == "doctor":
             from srl.doctor import doctor
 
@@ -53,6 +63,30 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("srl: interrupted; relaunch the same command to resume from the last checkpoint", file=sys.stderr)
         return 130
+    return 0
+
+
+def _table(args):
+    from pathlib import Path
+
+    from srl.analysis.runs import find_runs
+    from srl.analysis.table import FORMATS, METRICS, PROTOCOLS, render
+
+    runs = find_runs(args.dir)
+    print(render(runs, args.metric, args.protocol, args.format), end="")
+    if args.save:
+        out = Path(args.dir) / "tables"
+        out.mkdir(exist_ok=True)
+        suffix = {"markdown": "md", "latex": "tex", "csv": "csv"}
+        for metric in METRICS:
+            for protocol in PROTOCOLS:
+                for fmt in FORMATS:
+                    try:
+                        text = render(runs, metric, protocol, fmt)
+                    except UserError:  # no success column on these suites
+                        continue
+                    (out / f"{metric}_{protocol}.{suffix[fmt]}").write_text(text)
+        print(f"tables: {out}", file=sys.stderr)
     return 0
 
 

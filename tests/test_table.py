@@ -1,0 +1,112 @@
+"""`srl table`: Table 4's cells against a hand computation on synthetic run directories, every format, the
+method names a directory gives, unfinished runs marked, and bad input in one sentence."""
+
+import csv
+import io
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from srl.analysis.runs import find_runs
+from srl.analysis.table import build, render
+
+
+def write_run(root, experiment, task, agent, seed, curve, success=None, frames=None, episodes=10):
+    run_dir = root / experiment / task / agent / f"seed{seed}"
+    run_dir.mkdir(parents=True)
+    OmegaConf.save(OmegaConf.create({"task_name": task, "seed": seed, "num_eval_episodes": episodes,
+                                     "num_train_frames": frames if frames is not None else curve[-1][0],
+                                     "agent": {"name": agent}}), run_dir / "config.yaml")
+    with open(run_dir / "eval.csv", "w", newline="") as f:
+        columns = ["frame", "step", "episode_reward"] + ([success] if success else [])
+        writer = csv.writer(f)
+        writer.writerow(columns)
+        for i, (frame, reward) in enumerate(curve):
+            writer.writerow([frame, frame // 2, reward] + ([0.1 * i] if success else []))
+    return run_dir
+
+
+CURVES = {  # (agent, seed) -> eval curve on metaworld/pick-place
+    ("srl", 1): [(0, 10.0), (1000, 4000.0), (2000, 3900.0)],
+    ("srl", 2): [(0, 12.0), (1000, 4300.0), (2000, 4500.0)],
+    ("srl", 3): [(0, 8.0), (1000, 4100.0), (2000, 4000.0)],
+    ("drqv2", 1): [(0, 5.0), (1000, 60.0), (2000, 50.0)],
+    ("drqv2", 2): [(0, 6.0), (1000, 70.5), (2000, 90.0)],
+}
+
+
+@pytest.fixture
+def runs_dir(tmp_path):
+    for (agent, seed), curve in CURVES.items():
+        write_run(tmp_path, "table4", "metaworld/pick-place", agent, seed, curve, success="success_rate")
+    write_run(tmp_path, "table4", "dmc/walker_walk", "srl", 1, [(0, 1.0), (1000, 900.0)])
+    return tmp_path
+
+
+def test_cells_are_the_best_or_final_per_seed_then_mean_and_std_over_seeds(runs_dir):
+    runs = find_runs(runs_dir / "table4")
+    assert {(r.method, r.task, r.seed) for r in runs} == {
+        *((a, "metaworld/pick-place", s) for a, s in CURVES), ("srl", "dmc/walker_walk", 1)}
+    methods, tasks, cells = build(runs, "reward", "best")
+    assert methods == ["drqv2", "srl"] and tasks == ["dmc/walker_walk", "metaworld/pick-place"]
+    best_srl = [4000.0, 4500.0, 4100.0]
+    cell = cells["srl", "metaworld/pick-place"]
+    assert (cell.mean, cell.seeds) == (pytest.approx(np.mean(best_srl)), 3)
+    assert cell.std == pytest.approx(np.sqrt(np.mean((np.array(best_srl) - np.mean(best_srl)) ** 2)))
+    final = build(runs, "reward", "final")[2]["drqv2", "metaworld/pick-place"]
+    assert (final.mean, final.std) == (pytest.approx(70.0), pytest.approx(20.0))
+    success = build(runs, "success", "final")[2]
+    assert success["srl", "metaworld/pick-place"].mean == pytest.approx(0.2)
+    assert ("srl", "dmc/walker_walk") not in success  # dm_control defines no success
+
+
+def test_markdown_latex_and_csv(runs_dir):
+    runs = find_runs(runs_dir / "table4")
+    markdown = render(runs, "reward", "best", "markdown")
+    assert markdown.splitlines()[0].startswith("Best evaluation episode reward: the best over training")
+    assert "| method | walker_walk | pick-place |" in markdown
+    assert "| srl | **900 ± 0** | **4200 ± 216** |" in markdown  # std of 4000/4500/4100 is 216.02
+    assert "| drqv2 | - | 75.0 ± 15.0 |" in markdown  # seeds' bests 60 and 90
+    latex = render(runs, "reward", "final", "latex")
+    assert r"\textbf{4133 $\pm$ 262}" in latex and latex.startswith("% Final evaluation episode reward")
+    rows = list(csv.DictReader(line for line in io.StringIO(render(runs, "reward", "best", "csv"))
+                               if not line.startswith("#")))
+    assert {(r["method"], r["task"]) for r in rows} == {("drqv2", "metaworld/pick-place"),
+                                                       ("srl", "metaworld/pick-place"), ("srl", "dmc/walker_walk")}
+    assert float(next(r for r in rows if r["method"] == "drqv2")["mean"]) == pytest.approx(75.0)
+
+
+def test_methods_name_the_folders_below_the_directory_asked_about(runs_dir):
+    write_run(runs_dir, "fig12_nonorm", "gym/sparse_pendulum", "kemertas_sac", 1, [(0, 1.0), (1000, 2.0)])
+    methods = {r.method for r in find_runs(runs_dir)}
+    assert methods == {"table4/srl", "table4/drqv2", "fig12_nonorm/kemertas_sac"}
+    assert {r.method for r in find_runs(runs_dir / "table4" / "metaworld")} == {"srl", "drqv2"}
+    assert {r.method for r in find_runs(runs_dir / "table4" / "metaworld" / "pick-place" / "srl")} == {"srl"}
+
+
+def test_an_unfinished_run_is_marked(tmp_path):
+    write_run(tmp_path, "e", "dmc/walker_walk", "srl", 1, [(0, 1.0), (1000, 5.0)], frames=5000)
+    write_run(tmp_path, "e", "dmc/walker_walk", "srl", 2, [(0, 1.0), (5000, 7.0)], frames=5000)
+    text = render(find_runs(tmp_path / "e"), "reward", "final")
+    assert "6.0 ± 1.0†" in text and "† includes a run that has not reached its num_train_frames" in text
+
+
+def srl(*args):
+    return subprocess.run([sys.executable, "-m", "srl.cli", *args], capture_output=True, text=True)
+
+
+def test_the_command_saves_every_table_and_bad_input_gets_one_sentence(runs_dir, tmp_path):
+    done = srl("table", str(runs_dir / "table4"), "--save")
+    assert done.returncode == 0, done.stderr
+    assert "| srl |" in done.stdout
+    saved = sorted(p.name for p in (runs_dir / "table4" / "tables").iterdir())
+    assert saved == sorted(f"{m}_{p}.{x}" for m in ("reward", "success") for p in ("best", "final")
+                           for x in ("md", "tex", "csv"))
+    for args, message in (((str(tmp_path / "missing"),), "is not a directory"),
+                          ((str(runs_dir / "table4" / "dmc"), "--metric", "success"), "no run under this directory "
+                                                                                       "has a success column")):
+        failed = srl("table", *args)
+        assert failed.returncode == 2 and failed.stderr.count("\n") == 1 and message in failed.stderr
