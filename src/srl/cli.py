@@ -1,4 +1,4 @@
-"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl doctor``, ``srl theory check``."""
+"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl plot <dir>``, ``srl doctor``, ``srl theory check``."""
 
 import argparse
 import sys
@@ -26,6 +26,12 @@ def main(argv=None):
     table.add_argument("--format", default="markdown", choices=["markdown", "latex", "csv"])
     table.add_argument("--save", action="store_true",
                        help="also write every metric, protocol and format to <dir>/tables/")
+    plot = commands.add_parser("plot", help="learning curves (mean ± std over seeds) from run directories")
+    plot.add_argument("dir", help="a directory of runs, e.g. runs/table4")
+    plot.add_argument("--metric", default="reward", choices=["reward", "success"])
+    plot.add_argument("--out", help="image path (default: <dir>/curves.png, <dir>/curves_success.png)")
+    plot.add_argument("--no-reference", action="store_true", help="leave out the published DrQ-v2 curves")
+    plot.add_argument("--columns", type=int, default=4, help="panels per row (default 4)")
     commands.add_parser("doctor", help="render one frame per installed suite; print GL backend and versions")
     theory = commands.add_parser("theory", help="check the paper's theory (Lemma 4.3, Theorems 4.4/4.5) on finite MDPs")
     theory.add_argument("action", choices=["check"])
@@ -43,6 +49,8 @@ def main(argv=None):
             return _train(args.overrides + extra, args.quiet)
         if args.command == "table":
             return _table(args)
+        if args.command == "plot":
+            return _plot(args)
         if args.command == "doctor":
             from srl.doctor import doctor
 
@@ -87,6 +95,21 @@ def _table(args):
                         continue
                     (out / f"{metric}_{protocol}.{suffix[fmt]}").write_text(text)
         print(f"tables: {out}", file=sys.stderr)
+    return 0
+
+
+def _plot(args):
+    from pathlib import Path
+
+    from srl.analysis.plot import plot
+    from srl.analysis.runs import find_runs
+
+    if args.columns < 1:
+        raise UserError("--columns must be at least 1")
+    out = Path(args.out) if args.out else Path(args.dir) / ("curves.png" if args.metric == "reward" else
+                                                           "curves_success.png")
+    tasks = plot(find_runs(args.dir), out, args.metric, reference=not args.no_reference, columns=args.columns)
+    print(f"curves of {len(tasks)} task{'s' * (len(tasks) > 1)}: {out}")
     return 0
 
 

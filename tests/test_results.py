@@ -1,5 +1,6 @@
-"""`srl table`: Table 4's cells against a hand computation on synthetic run directories, every format, the
-method names a directory gives, unfinished runs marked, and bad input in one sentence."""
+"""Results from run directories. `srl table`: Table 4's cells against a hand computation on synthetic runs,
+every format, the method names a directory gives, unfinished runs marked, bad input in one sentence.
+`srl plot`: the mean and spread over seeds by hand, the published DrQ-v2 curves behind DMC tasks, the image."""
 
 import csv
 import io
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
+from srl.analysis.plot import mean_curve, plot, reference_curve
 from srl.analysis.runs import find_runs
 from srl.analysis.table import build, render
 
@@ -110,3 +112,39 @@ def test_the_command_saves_every_table_and_bad_input_gets_one_sentence(runs_dir,
                                                                                        "has a success column")):
         failed = srl("table", *args)
         assert failed.returncode == 2 and failed.stderr.count("\n") == 1 and message in failed.stderr
+
+
+def test_a_curve_is_the_mean_and_std_over_seeds_at_the_frames_all_seeds_reached(tmp_path):
+    write_run(tmp_path, "e", "dmc/walker_walk", "srl", 1, [(0, 1.0), (1000, 5.0), (2000, 9.0)])
+    write_run(tmp_path, "e", "dmc/walker_walk", "srl", 2, [(0, 3.0), (1000, 7.0)], frames=2000)
+    frames, mean, std, seeds = mean_curve(find_runs(tmp_path / "e"), "episode_reward")
+    assert frames.tolist() == [0, 1000] and mean.tolist() == [2.0, 6.0] and std.tolist() == [1.0, 1.0]
+    assert seeds == 2
+
+
+def test_the_published_drqv2_curve_is_the_mean_of_its_ten_seeds():
+    frames, mean, std, seeds = reference_curve("dmc/walker_walk")
+    assert seeds == 10 and frames[0] == 0 and frames[-1] >= 1_000_000
+    import gzip
+
+    from srl.analysis.plot import REFERENCE
+
+    with gzip.open(REFERENCE / "dmc_walker_walk.csv.gz", "rt") as f:
+        last = [float(r["episode_reward"]) for r in csv.DictReader(f) if int(r["frame"]) == frames[-1]]
+    assert len(last) == 10 and mean[-1] == pytest.approx(np.mean(last)) and std[-1] == pytest.approx(np.std(last))
+    assert sum(v > 900 for v in last) == 8  # two of the published seeds never learn walker_walk
+    assert reference_curve("metaworld/pick-place") is None and reference_curve("dmc/no_such_task") is None
+
+
+def test_plot_draws_a_panel_per_task_with_the_reference_where_it_exists(runs_dir, tmp_path):
+    import matplotlib.image
+
+    out = tmp_path / "figure" / "curves.png"
+    assert plot(find_runs(runs_dir / "table4"), out, columns=2) == ["dmc/walker_walk", "metaworld/pick-place"]
+    height, width, _ = matplotlib.image.imread(out).shape
+    assert (width, height) == (int(4.2 * 2 * 110), int(3.3 * 110))
+    done = srl("plot", str(runs_dir / "table4"), "--metric", "success")
+    assert done.returncode == 0 and (runs_dir / "table4" / "curves_success.png").is_file(), done.stderr
+    assert "curves of 1 task:" in done.stdout  # walker_walk has no success column
+    failed = srl("plot", str(runs_dir / "table4" / "dmc"), "--metric", "success")
+    assert failed.returncode == 2 and "no run under this directory has a success curve" in failed.stderr
