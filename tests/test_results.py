@@ -1,4 +1,4 @@
-"""Results from run directories. `srl table`: Table 4's cells against a hand computation on synthetic runs,
+"""Results from run directories (`srl table`, `srl plot`, `srl stats`). `srl table`: Table 4's cells against a hand computation on synthetic runs,
 every format, the method names a directory gives, unfinished runs marked, bad input in one sentence.
 `srl plot`: the mean and spread over seeds by hand, the published DrQ-v2 curves behind DMC tasks, the image."""
 
@@ -13,6 +13,7 @@ from omegaconf import OmegaConf
 
 from srl.analysis.plot import mean_curve, plot, reference_curve
 from srl.analysis.runs import find_runs
+from srl.analysis.stats import aggregate, score_matrices
 from srl.analysis.table import build, render
 
 
@@ -148,3 +149,41 @@ def test_plot_draws_a_panel_per_task_with_the_reference_where_it_exists(runs_dir
     assert "curves of 1 task:" in done.stdout  # walker_walk has no success column
     failed = srl("plot", str(runs_dir / "table4" / "dmc"), "--metric", "success")
     assert failed.returncode == 2 and "no run under this directory has a success curve" in failed.stderr
+
+
+def test_stats_score_each_suite_on_its_scale_and_aggregate_with_rliable(tmp_path):
+    from scipy.stats import trim_mean
+
+    finals = {("srl", 1): (900.0, 150.0), ("srl", 2): (500.0, 30.0), ("srl", 3): (700.0, 200.0),
+              ("dbc", 1): (100.0, 20.0), ("dbc", 2): (300.0, 0.0)}
+    for (agent, seed), (walker, pendulum) in finals.items():
+        write_run(tmp_path, "e", "dmc/walker_walk", agent, seed, [(0, 0.0), (1000, walker)])
+        write_run(tmp_path, "e", "gym/sparse_pendulum", agent, seed, [(0, 0.0), (1000, pendulum)])
+    write_run(tmp_path, "e", "dmc/cheetah_run", "srl", 1, [(0, 0.0), (1000, 10.0)])  # dbc never ran it
+    matrices, tasks, notes = score_matrices(find_runs(tmp_path / "e"))
+    assert tasks == ["dmc/walker_walk", "gym/sparse_pendulum"] and any("dmc/cheetah_run" in n for n in notes)
+    srl_scores = np.array([[0.9, 0.75], [0.5, 0.15], [0.7, 1.0]])  # dmc / 1000, gym / 200
+    assert np.allclose(matrices["srl"], srl_scores) and matrices["dbc"].shape == (2, 2)
+    points, intervals = aggregate(matrices, reps=500, seed=3)
+    flat = srl_scores.ravel()
+    # rliable's median is that of the per-task means; the others pool every run
+    assert points["srl"] == pytest.approx([trim_mean(flat, 0.25), np.median(srl_scores.mean(0)), flat.mean(),
+                                           np.mean(np.maximum(1.0 - flat, 0.0))])
+    low, high = intervals["srl"]
+    assert (low <= points["srl"] + 1e-12).all() and (points["srl"] <= high + 1e-12).all()
+    again = aggregate(matrices, reps=500, seed=3)[1]
+    assert np.array_equal(again["srl"], intervals["srl"])  # seeded: the same intervals
+
+
+def test_the_stats_command_writes_the_profiles(tmp_path):
+    import matplotlib.image
+
+    for seed, value in ((1, 0.2), (2, 0.8)):
+        write_run(tmp_path, "e", "metaworld/pick-place", "srl", seed, [(0, 0.0), (1000, 1.0)], success="success_rate")
+    done = srl("stats", str(tmp_path / "e"), "--reps", "200")
+    assert done.returncode == 0, done.stderr
+    assert "| srl | 2 | " in done.stdout and "metaworld success_rate" in done.stdout
+    for name in ("profiles.png", "profiles_intervals.png"):
+        assert matplotlib.image.imread(tmp_path / "e" / name).shape[0] > 100
+    failed = srl("stats", str(tmp_path / "e"), "--reps", "5")
+    assert failed.returncode == 2 and "--reps must be at least 100" in failed.stderr

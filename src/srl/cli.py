@@ -1,4 +1,4 @@
-"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl plot <dir>``, ``srl doctor``, ``srl theory check``."""
+"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl plot <dir>``, ``srl stats <dir>``, ``srl doctor``, ``srl theory check``."""
 
 import argparse
 import sys
@@ -32,6 +32,13 @@ def main(argv=None):
     plot.add_argument("--out", help="image path (default: <dir>/curves.png, <dir>/curves_success.png)")
     plot.add_argument("--no-reference", action="store_true", help="leave out the published DrQ-v2 curves")
     plot.add_argument("--columns", type=int, default=4, help="panels per row (default 4)")
+    stats = commands.add_parser("stats", help="IQM, median, mean, optimality gap with bootstrap CIs, and "
+                                "performance profiles (rliable)")
+    stats.add_argument("dir", help="a directory of runs, e.g. runs/table4")
+    stats.add_argument("--protocol", default="final", choices=["final", "best"])
+    stats.add_argument("--reps", type=int, default=2000, help="bootstrap resamples (default 2000)")
+    stats.add_argument("--seed", type=int, default=0, help="the bootstrap's seed")
+    stats.add_argument("--out", help="profile image (default: <dir>/profiles.png)")
     commands.add_parser("doctor", help="render one frame per installed suite; print GL backend and versions")
     theory = commands.add_parser("theory", help="check the paper's theory (Lemma 4.3, Theorems 4.4/4.5) on finite MDPs")
     theory.add_argument("action", choices=["check"])
@@ -51,6 +58,8 @@ def main(argv=None):
             return _table(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "stats":
+            return _stats(args)
         if args.command == "doctor":
             from srl.doctor import doctor
 
@@ -110,6 +119,28 @@ def _plot(args):
                                                            "curves_success.png")
     tasks = plot(find_runs(args.dir), out, args.metric, reference=not args.no_reference, columns=args.columns)
     print(f"curves of {len(tasks)} task{'s' * (len(tasks) > 1)}: {out}")
+    return 0
+
+
+def _stats(args):
+    from pathlib import Path
+
+    from srl.analysis.runs import find_runs
+
+    if args.reps < 100:
+        raise UserError("--reps must be at least 100 for a confidence interval to mean anything")
+    try:
+        from srl.analysis.stats import plot_profiles, report, score_matrices
+        import rliable  # noqa: F401
+    except ImportError:
+        raise UserError('srl stats needs rliable: pip install -e ".[stats]"') from None
+    matrices, tasks, notes = score_matrices(find_runs(args.dir), args.protocol)
+    text, points, intervals = report(matrices, tasks, notes, args.protocol, args.reps, args.seed)
+    print(text, end="")
+    out = Path(args.out) if args.out else Path(args.dir) / "profiles.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    intervals_path = plot_profiles(matrices, out, points, intervals, args.reps, args.seed)
+    print(f"performance profiles: {out}; interval estimates: {intervals_path}")
     return 0
 
 
