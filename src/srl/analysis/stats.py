@@ -13,6 +13,8 @@ method: a method whose tasks have different numbers of seeds uses the lowest see
 says so.
 """
 
+from contextlib import contextmanager
+
 import numpy as np
 
 from srl.errors import UserError
@@ -62,6 +64,18 @@ def score_matrices(runs, protocol="final"):
     return matrices, tasks, notes
 
 
+@contextmanager
+def _seeded(seed):
+    """rliable 1.2.0 resamples from numpy's global generator whatever random_state it is given: seed it, and
+    give the caller's state back afterwards."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
 def aggregate(matrices, reps=2000, seed=0):
     """({method: [IQM, median, mean, optimality gap]}, {method: (2, 4) 95% CIs}), stratified bootstrap."""
     import warnings
@@ -73,7 +87,7 @@ def aggregate(matrices, reps=2000, seed=0):
         return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_median(scores),
                          metrics.aggregate_mean(scores), metrics.aggregate_optimality_gap(scores)])
 
-    with warnings.catch_warnings():  # arch deprecates the RandomState argument rliable 1.2.0 passes
+    with warnings.catch_warnings(), _seeded(seed):  # arch deprecates the RandomState rliable 1.2.0 passes
         warnings.simplefilter("ignore", FutureWarning)
         return rly.get_interval_estimates(matrices, four, reps=reps, random_state=np.random.RandomState(seed))
 
@@ -102,12 +116,8 @@ def plot_profiles(matrices, path, points, intervals, reps=2000, seed=0):
     from rliable import plot_utils
 
     taus = np.linspace(0.0, 1.0, 51)
-    state = np.random.get_state()  # rliable's profile bootstrap draws from numpy's global generator
-    np.random.seed(seed)
-    try:
+    with _seeded(seed):
         profiles, profile_cis = rly.create_performance_profile(matrices, taus, reps=reps)
-    finally:
-        np.random.set_state(state)
     methods = list(matrices)
     colors = dict(zip(methods, [f"C{i % 10}" for i in range(len(methods))]))
     fig, ax = plt.subplots(figsize=(6, 4))
