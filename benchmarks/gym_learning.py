@@ -48,6 +48,8 @@ def main():
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--runs-dir", default="runs")
     parser.add_argument("--extra", nargs="*", default=[], help="more key=value overrides for every run")
+    parser.add_argument("--spread", default="seeds", choices=("seeds", "std"),
+                        help="draw each seed faintly, or shade one standard deviation (the paper's Figure 12)")
     args = parser.parse_args()
 
     def setting(task, nm):
@@ -89,7 +91,7 @@ def main():
             print(f"\n{task}, Nm = {nm}, {frames} frames, {args.seeds} seeds, {' '.join(overrides)}")
             print(summary(results, group, labels, seeds))
             ax = axes[row][col]
-            plot_curves(ax, results, labels)
+            plot_curves(ax, results, labels, args.spread)
             ax.set_title(f"{task.split('/')[1]}, Nm = {nm}")
     fig.tight_layout()
     path = Path(args.runs_dir) / f"{args.prefix}.png"

@@ -51,8 +51,9 @@ def run(agent, seed, task, frames, runs_dir, experiment, setting, quiet=False):
     return curve, rewarded
 
 
-def plot_curves(ax, results, agents):
-    """Mean (bold) and per-seed (faint) evaluation curves of ``results[(agent, seed)]`` on one axis."""
+def plot_curves(ax, results, agents, spread="seeds"):
+    """Mean (bold) evaluation curves of ``results[(agent, seed)]`` on one axis, with each seed's curve faint
+    (``spread="seeds"``) or one standard deviation over seeds shaded (``"std"``, the paper's Figure 12)."""
     import numpy as np
 
     for color, agent in zip(("C0", "C1", "C2", "C3"), agents):
@@ -60,9 +61,13 @@ def plot_curves(ax, results, agents):
         length = min(len(c) for c in curves)
         frames = np.array([f for f, _ in curves[0][:length]])
         returns = np.array([[r for _, r in c[:length]] for c in curves])
-        for row in returns:
-            ax.plot(frames, row, color=color, alpha=0.25, linewidth=0.8)
-        ax.plot(frames, returns.mean(0), color=color, label=f"{agent} ({len(curves)} seeds)")
+        mean = returns.mean(0)
+        if spread == "std":
+            ax.fill_between(frames, mean - returns.std(0), mean + returns.std(0), color=color, alpha=0.2)
+        else:
+            for row in returns:
+                ax.plot(frames, row, color=color, alpha=0.25, linewidth=0.8)
+        ax.plot(frames, mean, color=color, label=f"{agent} ({len(curves)} seeds)")
     ax.set_xlabel("frames")
     ax.set_ylabel("evaluation return")
     ax.legend()
