@@ -1,4 +1,4 @@
-"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl plot <dir>``, ``srl stats <dir>``, ``srl doctor``, ``srl theory check``."""
+"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl plot <dir>``, ``srl stats <dir>``, ``srl similarity <run>``, ``srl heatmap <run>...``, ``srl doctor``, ``srl theory check``."""
 
 import argparse
 import sys
@@ -39,6 +39,18 @@ def main(argv=None):
     stats.add_argument("--reps", type=int, default=2000, help="bootstrap resamples (default 2000)")
     stats.add_argument("--seed", type=int, default=0, help="the bootstrap's seed")
     stats.add_argument("--out", help="profile image (default: <dir>/profiles.png)")
+    similar = commands.add_parser("similarity", help="the evaluation states far apart in time that a trained "
+                                  "encoder puts closest (Fig. 8)")
+    similar.add_argument("run", help="a finished run directory, runs/.../seed<k>")
+    similar.add_argument("--states", type=int, default=500, help="consecutive evaluation states (default 500)")
+    similar.add_argument("--gap", type=int, default=250, help="least |i - j| of a pair (default 250)")
+    similar.add_argument("--pairs", type=int, default=5, help="pairs shown (default 5)")
+    similar.add_argument("--out", help="image path (default: <run>/similarity.png, with a .csv of the pairs)")
+    heat = commands.add_parser("heatmap", help="Grad-CAM of the last conv layer over evaluation frames (Fig. 9)")
+    heat.add_argument("runs", nargs="+", help="finished pixel runs of one task: a row each, one colour scale")
+    heat.add_argument("--frames", type=int, default=4, help="frames per run (default 4)")
+    heat.add_argument("--every", type=int, default=25, help="steps between the frames (default 25)")
+    heat.add_argument("--out", help="image path (default: <first run>/heatmap.png)")
     commands.add_parser("doctor", help="render one frame per installed suite; print GL backend and versions")
     theory = commands.add_parser("theory", help="check the paper's theory (Lemma 4.3, Theorems 4.4/4.5) on finite MDPs")
     theory.add_argument("action", choices=["check"])
@@ -60,6 +72,22 @@ def main(argv=None):
             return _plot(args)
         if args.command == "stats":
             return _stats(args)
+        if args.command == "similarity":
+            from srl.analysis.similarity import similarity
+
+            out, pairs = similarity(args.run, args.out, args.states, args.gap, args.pairs)
+            for i, j, distance in pairs:
+                print(f"states {i} and {j}: latent distance {distance:.4f}")
+            print(f"pairs side by side: {out}")
+            return 0
+        if args.command == "heatmap":
+            from pathlib import Path
+
+            from srl.analysis.heatmap import heatmaps
+
+            out, scale = heatmaps(args.runs, args.out or Path(args.runs[0]) / "heatmap.png", args.frames, args.every)
+            print(f"Grad-CAM of {len(args.runs)} run{'s' * (len(args.runs) > 1)} on one scale (max {scale:.4g}): {out}")
+            return 0
         if args.command == "doctor":
             from srl.doctor import doctor
 

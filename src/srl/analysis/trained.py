@@ -1,0 +1,108 @@
+"""A finished run brought back for analysis: its config, its agent from ``checkpoint.pt`` (tensors only,
+``weights_only``), its evaluation environment, and rollouts of its policy."""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from srl.agents import make_agent
+from srl.config import Config, validate
+from srl.envs import FrameStack, make_env, proprio_dim
+from srl.errors import UserError
+from srl.train import checkpoint
+from srl.train.trainer import EVAL_SEED_OFFSET
+
+
+@dataclass
+class Trained:
+    run_dir: Path
+    cfg: object
+    agent: object
+    env: object
+
+    @property
+    def sac(self):
+        return self.cfg.backbone.name == "sac"
+
+    def close(self):
+        if self.env is not None:  # MetaWorld and Adroit hold a worker process
+            self.env.close()
+            self.env = None
+
+
+def load_trained(run_dir):
+    run_dir = Path(run_dir)
+    config_path, state_path = run_dir / "config.yaml", run_dir / "checkpoint.pt"
+    if not config_path.is_file():
+        raise UserError(f"{run_dir} is not a run directory (it has no config.yaml): pass a runs/.../seed<k> folder")
+    if not state_path.is_file():
+        raise UserError(f"{run_dir} has no checkpoint.pt (the run has not finished, or ran with "
+                        "save_checkpoint=false): finish the run, or pass another one")
+    cfg = OmegaConf.merge(OmegaConf.structured(Config), OmegaConf.load(config_path))
+    validate(cfg)
+    OmegaConf.set_readonly(cfg, True)
+    env = make_env(cfg, cfg.seed + EVAL_SEED_OFFSET, evaluation=True)
+    space = env.observation_space
+    obs_dtype = torch.uint8 if space.dtype == np.uint8 else torch.float32
+    obs_shape = (space.shape[0] * cfg.frame_stack, *space.shape[1:])
+    torch.manual_seed(cfg.seed)
+    agent = make_agent(cfg, obs_shape, obs_dtype, env.action_space.shape[0], "cpu", proprio_dim(cfg))
+    try:
+        agent.load_state_dict(checkpoint.load(state_path)["agent"])
+    except (KeyError, RuntimeError, ValueError) as error:
+        env.close()
+        raise UserError(f"{state_path} does not match the networks of its config.yaml ({type(error).__name__}): "
+                        "was the run directory copied together from two runs?") from None
+    return Trained(run_dir, cfg, agent, env)
+
+
+def rollout(trained, steps, render_size=None):
+    """``steps`` consecutive evaluation states of the trained policy (mean actions), over as many episodes as it
+    takes: {"obs": stacked observations, "proprio": hand states or None, "frames": HxWx3 uint8 pictures}. The
+    pictures are the newest frame of each pixel observation, or ``env.render(render_size)`` on states."""
+    cfg, agent, env = trained.cfg, trained.agent, trained.env
+    pixels = cfg.obs == "pixels"
+    if not pixels and not hasattr(env, "render"):
+        raise UserError(f"{cfg.task_name} runs on states and its environment draws no pictures: "
+                        "pass a pixel run (a dmc, metaworld or adroit task)")
+    observations, hands, frames = [], [], []
+    done = True
+    while len(observations) < steps:
+        if done:
+            obs, info = env.reset()
+            stack = FrameStack(cfg.frame_stack)
+            stacked = stack.reset(obs)
+        hand = info.get("proprio") if cfg.proprio else None
+        observations.append(stacked)
+        hands.append(hand)
+        frames.append(np.ascontiguousarray(stacked[-3:].transpose(1, 2, 0)) if pixels else env.render(render_size))
+        with torch.no_grad():
+            action = agent.act(stacked, step=10**9, eval_mode=True, proprio=hand)
+        obs, _, terminated, truncated, info = env.step(action)
+        stacked = stack.push(obs)
+        done = terminated or truncated
+    return {"obs": np.stack(observations), "proprio": np.stack(hands) if cfg.proprio else None,
+            "frames": np.stack(frames)}
+
+
+def features(trained, obs):
+    """The representation the objectives shape and the critic reads: trunk_Q(E(s)) on DrQ-v2, E(s) on SAC."""
+    agent = trained.agent
+    obs = torch.as_tensor(obs)
+    h = agent.encoder(obs)
+    return h if trained.sac else agent.critic.trunk(h)
+
+
+def value(trained, h, proprio=None):
+    """min_k Q_k(s, pi(s)) from the encoder output h, the mean action of the policy (Grad-CAM's score)."""
+    agent = trained.agent
+    if trained.sac:
+        action = agent.actor(h).mode
+        q1, q2 = agent.critic(h, action)
+    else:
+        action = agent.actor(h, 0.1, proprio).mean
+        q1, q2 = agent.critic(h, action, proprio)
+    return torch.min(q1, q2)
