@@ -1,6 +1,7 @@
-"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl plot <dir>``, ``srl stats <dir>``, ``srl similarity <run>``, ``srl heatmap <run>...``, ``srl doctor``, ``srl theory check``."""
+"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl plot <dir>``, ``srl stats <dir>``, ``srl similarity <run>``, ``srl heatmap <run>...``, ``srl sweep experiment=<grid>``, ``srl doctor``, ``srl theory check``."""
 
 import argparse
+import os
 import sys
 
 from srl.errors import NonFiniteLoss, UserError
@@ -51,6 +52,14 @@ def main(argv=None):
     heat.add_argument("--frames", type=int, default=4, help="frames per run (default 4)")
     heat.add_argument("--every", type=int, default=25, help="steps between the frames (default 25)")
     heat.add_argument("--out", help="image path (default: <first run>/heatmap.png)")
+    sweep = commands.add_parser("sweep", help="run an experiment grid as Ray tasks, locally or on a cluster")
+    sweep.add_argument("overrides", nargs="+", help="experiment=<grid> (experiments/<grid>.yaml or a path), then "
+                       "key=value overrides for every run")
+    sweep.add_argument("--address", help="join a Ray cluster: auto or host:port (default: a local instance)")
+    sweep.add_argument("--dry-run", action="store_true", help="list the runs and what each would do")
+    sweep.add_argument("--retries", type=int, default=3, help="retries of a run whose process dies (default 3)")
+    sweep.add_argument("--runs-dir", default="runs", help="where the grid's runs go (default runs)")
+    sweep.add_argument("--progress-every", type=float, default=30.0, help="seconds between progress lines")
     commands.add_parser("doctor", help="render one frame per installed suite; print GL backend and versions")
     theory = commands.add_parser("theory", help="check the paper's theory (Lemma 4.3, Theorems 4.4/4.5) on finite MDPs")
     theory.add_argument("action", choices=["check"])
@@ -88,6 +97,8 @@ def main(argv=None):
             out, scale = heatmaps(args.runs, args.out or Path(args.runs[0]) / "heatmap.png", args.frames, args.every)
             print(f"Grad-CAM of {len(args.runs)} run{'s' * (len(args.runs) > 1)} on one scale (max {scale:.4g}): {out}")
             return 0
+        if args.command == "sweep":
+            return _sweep(args)
         if args.command == "doctor":
             from srl.doctor import doctor
 
@@ -105,6 +116,9 @@ def main(argv=None):
     except UserError as error:
         print(f"srl: error: {error}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `srl sweep --dry-run | head`
+        sys.stdout = open(os.devnull, "w")
+        return 0
     except KeyboardInterrupt:
         print("srl: interrupted; relaunch the same command to resume from the last checkpoint", file=sys.stderr)
         return 130
@@ -170,6 +184,25 @@ def _stats(args):
     intervals_path = plot_profiles(matrices, out, points, intervals, args.reps, args.seed)
     print(f"performance profiles: {out}; interval estimates: {intervals_path}")
     return 0
+
+
+def _sweep(args):
+    from srl.sweep.grid import load_grid
+    from srl.sweep.runner import describe, sweep
+
+    names = [o.partition("=")[2] for o in args.overrides if o.startswith("experiment=")]
+    if len(names) != 1:
+        raise UserError("srl sweep takes one experiment=<grid>, e.g. srl sweep experiment=smoke")
+    if args.retries < 0 or args.progress_every <= 0:
+        raise UserError("--retries must be zero or more and --progress-every positive")
+    extra = [o for o in args.overrides if not o.startswith("experiment=")]
+    grid = load_grid(names[0], args.runs_dir, extra)
+    if args.dry_run:
+        print(describe(grid))
+        return 0
+    failures = sweep(grid, args.address, args.retries, args.progress_every,
+                     say=lambda line: print(line, flush=True))
+    return 1 if failures else 0
 
 
 def _train(overrides, quiet):

@@ -1,0 +1,1 @@
+"""Experiment grids (``grid``) run as Ray tasks (``runner``): ``srl sweep experiment=<grid>``."""

@@ -1,0 +1,166 @@
+"""`srl sweep` on a real local Ray instance: the smoke grid's runs and their table, curves and stats; a finished
+sweep relaunched starts nothing; a worker killed mid-run is retried and its run resumes from its checkpoint; a
+sweep interrupted and relaunched ends with complete, duplicate-free logs; grid files with bad input."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from srl.errors import UserError
+from srl.sweep.grid import load_grid
+
+pytest.importorskip("ray")
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY_STATES = ["obs=states", "frame_stack=1", "num_seed_frames=500", "max_episode_frames=250",
+               "eval_every_frames=500", "num_eval_episodes=1", "checkpoint_every_frames=500", "batch_size=32",
+               "hidden_dim=32", "feature_dim=16", "replay_buffer_size=5000"]
+
+
+def srl(*args, **kwargs):
+    return subprocess.run([sys.executable, "-m", "srl.cli", *args], capture_output=True, text=True, cwd=ROOT,
+                          **kwargs)
+
+
+def eval_frames(run_dir):
+    with open(Path(run_dir) / "eval.csv", newline="") as f:
+        return [int(float(r["frame"])) for r in csv.DictReader(f)]
+
+
+def write_grid(path, frames, seeds=(1,), agents=("drqv2",)):
+    path.write_text(f"""description: one longer run, to be interrupted
+axes:
+  task: [dmc/cartpole_swingup]
+  agent: [{', '.join(agents)}]
+  seed: [{', '.join(map(str, seeds))}]
+overrides: [{', '.join(TINY_STATES)}, num_train_frames={frames}]
+resources: {{cpus: 1, gpus: 0, memory_gb: 1}}
+""")
+    return path
+
+
+def test_the_smoke_grid_runs_on_local_ray_and_a_relaunch_starts_nothing(tmp_path):
+    runs = tmp_path / "runs"
+    done = srl("sweep", "experiment=smoke", f"--runs-dir={runs}", "--progress-every=2")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "2 of 2 runs to go on Ray" in done.stdout and "2 done, 0 running, 0 queued, 0 failed" in done.stdout
+    grid = load_grid("smoke", runs)
+    for run in grid.runs:
+        assert eval_frames(run.run_dir) == [0, 500, 1000, 1500]
+    written = {p: p.stat().st_mtime_ns for p in runs.rglob("*") if p.is_file()}
+    again = srl("sweep", "experiment=smoke", f"--runs-dir={runs}")
+    assert again.returncode == 0 and "all 2 runs are finished; nothing to start" in again.stdout
+    assert {p: p.stat().st_mtime_ns for p in runs.rglob("*") if p.is_file()} == written
+    smoke = runs / "smoke"
+    table = srl("table", str(smoke))
+    assert table.returncode == 0 and "| drqv2 |" in table.stdout and "| srl |" in table.stdout
+    assert srl("plot", str(smoke)).returncode == 0 and (smoke / "curves.png").is_file()
+    stats = srl("stats", str(smoke), "--reps", "200")
+    assert stats.returncode == 0 and (smoke / "profiles.png").is_file(), stats.stderr
+
+
+def training_processes(runs_dir):
+    """pid -> parent pid of the `srl train` processes writing under ``runs_dir``."""
+    found = {}
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            cmdline = (proc / "cmdline").read_bytes().split(b"\0")
+            stat = (proc / "stat").read_text()
+        except OSError:
+            continue
+        if b"train" in cmdline and f"runs_dir={runs_dir}".encode() in cmdline:
+            found[int(proc.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+    return found
+
+
+def wait_for(condition, timeout, what):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if condition():
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
+def test_a_worker_killed_mid_run_is_retried_and_the_run_resumes(tmp_path):
+    grid = write_grid(tmp_path / "long.yaml", frames=4000)
+    runs = tmp_path / "runs"
+    sweep = subprocess.Popen([sys.executable, "-m", "srl.cli", "sweep", f"experiment={grid}", f"--runs-dir={runs}",
+                              "--progress-every=1"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             cwd=ROOT)
+    run = load_grid(str(grid), runs).runs[0]
+    try:
+        wait_for(lambda: (run.run_dir / "checkpoint.pt").exists() and len(eval_frames(run.run_dir)) >= 2, 180,
+                 "the first checkpoint")
+        (pid, worker), = training_processes(runs).items()
+        os.kill(worker, signal.SIGKILL)  # the Ray worker; its `srl train` dies with it
+        wait_for(lambda: not Path(f"/proc/{pid}").exists(), 10, "the training process to die with its worker")
+        output, _ = sweep.communicate(timeout=300)
+    finally:
+        sweep.kill()
+    assert sweep.returncode == 0, output
+    info = json.loads((run.run_dir / "run_info.json").read_text())
+    assert info["resumed_from_frame"] and info["resumed_from_frame"] >= 500  # resumed, not restarted
+    assert eval_frames(run.run_dir) == list(range(0, 4001, 500))  # every evaluation once, none lost
+
+
+def test_an_interrupted_sweep_relaunched_completes_every_run_once(tmp_path):
+    grid = write_grid(tmp_path / "two.yaml", frames=2500, seeds=(1, 2))
+    runs = tmp_path / "runs"
+    command = [sys.executable, "-m", "srl.cli", "sweep", f"experiment={grid}", f"--runs-dir={runs}"]
+    sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    runs_of_grid = load_grid(str(grid), runs).runs
+    try:
+        wait_for(lambda: any((r.run_dir / "checkpoint.pt").exists() for r in runs_of_grid), 180, "a checkpoint")
+        sweep.send_signal(signal.SIGINT)  # Ctrl-C
+        output, _ = sweep.communicate(timeout=60)
+    finally:
+        sweep.kill()
+    assert "relaunch the same command to resume" in output
+    wait_for(lambda: not training_processes(runs), 20, "the training processes to stop")
+    again = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
+    assert again.returncode == 0, again.stdout + again.stderr
+    for run in runs_of_grid:
+        assert eval_frames(run.run_dir) == list(range(0, 2501, 500))
+
+
+def test_grid_files_with_bad_input_get_one_sentence(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("axes:\n  tsk: [dmc/walker_walk]\n  seed: [1]\n")
+    with pytest.raises(UserError, match="axis 'tsk' is not a config key"):
+        load_grid(str(bad))
+    bad.write_text("axes:\n  task: [dmc/no_such_task]\n")
+    with pytest.raises(UserError, match="does not compose: unknown task 'dmc/no_such_task'"):
+        load_grid(str(bad))
+    bad.write_text("axes:\n  seed: [1, 1]\n")
+    with pytest.raises(UserError, match="two runs would share"):
+        load_grid(str(bad))
+    bad.write_text("axes:\n  seed: [1]\nresource: {cpus: 1}\n")
+    with pytest.raises(UserError, match="unknown section 'resource'"):
+        load_grid(str(bad))
+    failed = srl("sweep", "experiment=no_such_grid")
+    assert failed.returncode == 2 and failed.stderr.count("\n") == 1
+    assert "no experiment grid 'no_such_grid'" in failed.stderr and "smoke" in failed.stderr
+
+
+def test_the_paper_grids_compose_with_their_variants_apart():
+    fig12 = load_grid("fig12")
+    assert len(fig12.runs) == 2 * 3 * 3 * 10 and fig12.resources.cpus == 1
+    dirs = {run.run_dir for run in fig12.runs}
+    assert Path("runs/fig12/noise_dims2_kemertas_nonorm/gym/sparse_pendulum/kemertas_sac/seed7") in dirs
+    nonorm = next(r.cfg for r in fig12.runs if r.variant == "noise_dims3_kemertas_nonorm")
+    assert nonorm.backbone.name == "sac" and not nonorm.kemertas.max_norm and nonorm.noise_dims == 3
+    table4 = load_grid("table4")
+    assert len(table4.runs) == 8 * 4 * 3 and table4.resources.gpus == 0.5
+    assert Path("runs/table4/adroit/hammer/drm/seed3") in {run.run_dir for run in table4.runs}
+    assert len(load_grid("dmc").runs) == 4 * 4 * 3
