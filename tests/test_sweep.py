@@ -115,7 +115,7 @@ def test_a_worker_killed_mid_run_is_retried_and_the_run_resumes(tmp_path):
 
 
 def test_an_interrupted_sweep_relaunched_completes_every_run_once(tmp_path):
-    grid = write_grid(tmp_path / "two.yaml", frames=2500, seeds=(1, 2))
+    grid = write_grid(tmp_path / "two.yaml", frames=6000, seeds=(1, 2))
     runs = tmp_path / "runs"
     command = [sys.executable, "-m", "srl.cli", "sweep", f"experiment={grid}", f"--runs-dir={runs}"]
     sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
@@ -126,12 +126,12 @@ def test_an_interrupted_sweep_relaunched_completes_every_run_once(tmp_path):
         output, _ = sweep.communicate(timeout=60)
     finally:
         sweep.kill()
-    assert "relaunch the same command to resume" in output
+    assert sweep.returncode == 130 and "relaunch the same command to resume" in output, output
     wait_for(lambda: not training_processes(runs), 20, "the training processes to stop")
     again = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
     assert again.returncode == 0, again.stdout + again.stderr
     for run in runs_of_grid:
-        assert eval_frames(run.run_dir) == list(range(0, 2501, 500))
+        assert eval_frames(run.run_dir) == list(range(0, 6001, 500))
 
 
 def test_grid_files_with_bad_input_get_one_sentence(tmp_path):

@@ -117,10 +117,11 @@ def sweep(grid, address=None, retries=3, progress_every=30.0, say=print):
         f"({ray.cluster_resources().get('CPU', 0):g} CPUs, {ray.cluster_resources().get('GPU', 0):g} GPUs)")
     started, start_frames = time.time(), {id(run): frames_done(run.run_dir) for run in todo}
     refs = {remote.remote(run.overrides, threads): run for run in todo}
-    pending, done, failures = list(refs), 0, []
+    pending, done, failures, reported = list(refs), 0, [], 0.0
     try:
         while pending:
-            ready, pending = ray.wait(pending, num_returns=1, timeout=progress_every)
+            # Short waits: Ctrl-C reaches Python only between them.
+            ready, pending = ray.wait(pending, num_returns=1, timeout=min(1.0, progress_every))
             for ref in ready:
                 run = refs[ref]
                 try:
@@ -130,11 +131,13 @@ def sweep(grid, address=None, retries=3, progress_every=30.0, say=print):
                     cause = getattr(error, "cause", None) or error
                     failures.append((run, str(cause).strip().splitlines()[-1] if str(cause).strip() else
                                      type(cause).__name__))
-            frames = sum(frames_done(run.run_dir) - start_frames[id(run)] for run in todo)
-            hours = max(time.time() - started, 1e-9) / 3600
-            running = sum(_started(refs[ref], started) for ref in pending)
-            say(f"{grid.name}: {done} done, {running} running, {len(pending) - running} queued, {len(failures)} "
-                f"failed; {frames / hours:,.0f} frames/hour")
+            if ready or not pending or time.time() - reported >= progress_every:
+                reported = time.time()
+                frames = sum(frames_done(run.run_dir) - start_frames[id(run)] for run in todo)
+                hours = max(time.time() - started, 1e-9) / 3600
+                running = sum(_started(refs[ref], started) for ref in pending)
+                say(f"{grid.name}: {done} done, {running} running, {len(pending) - running} queued, "
+                    f"{len(failures)} failed; {frames / hours:,.0f} frames/hour")
     finally:
         ray.shutdown()  # the training processes die with their workers; their checkpoints stay
     for run, message in failures:
