@@ -62,9 +62,10 @@ def main():
     methods = dict(parse_method(m) for m in args.methods)  # label -> (agent, overrides)
     labels = list(methods)
     seeds = range(1, args.seeds + 1)
-    # The longest runs first, so that the two workers finish together.
-    jobs = [(task, nm, label, seed) for task in reversed(TASKS) for label in reversed(labels)
-            for nm in args.noise_dims for seed in seeds]
+    # Seed by seed, so that a comparison stopped early (then rerun with fewer --seeds, reusing what finished)
+    # has every setting; within a seed the longest runs first, so that the workers finish together.
+    jobs = [(task, nm, label, seed) for seed in seeds for task in reversed(TASKS) for label in reversed(labels)
+            for nm in args.noise_dims]
 
     def one(job):
         task, nm, label, seed = job
