@@ -42,6 +42,8 @@ def main():
     parser.add_argument("--prefix", default="gym_learning", help="experiment names: <prefix>_nm<N>")
     parser.add_argument("--noise-dims", nargs="+", type=int, default=[1, 3])
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--task-seeds", nargs="*", default=[], metavar="TASK=N",
+                        help="fewer seeds for a task, e.g. gym/continuous_cartpole=3 (a comparison cut short)")
     parser.add_argument("--cartpole-frames", type=int, default=20_000)
     parser.add_argument("--pendulum-frames", type=int, default=30_000)
     parser.add_argument("--hidden-dim", type=int, default=256)
@@ -62,10 +64,11 @@ def main():
     methods = dict(parse_method(m) for m in args.methods)  # label -> (agent, overrides)
     labels = list(methods)
     seeds = range(1, args.seeds + 1)
+    task_seeds = {task: int(n) for task, _, n in (item.partition("=") for item in args.task_seeds)}
     # Seed by seed, so that a comparison stopped early (then rerun with fewer --seeds, reusing what finished)
     # has every setting; within a seed the longest runs first, so that the workers finish together.
     jobs = [(task, nm, label, seed) for seed in seeds for task in reversed(TASKS) for label in reversed(labels)
-            for nm in args.noise_dims]
+            for nm in args.noise_dims if seed <= task_seeds.get(task, args.seeds)]
 
     def one(job):
         task, nm, label, seed = job
@@ -86,11 +89,12 @@ def main():
                              squeeze=False)
     for row, task in enumerate(TASKS):
         for col, nm in enumerate(args.noise_dims):
-            group = {(label, seed): outcomes[task, nm, label, seed] for label in labels for seed in seeds}
+            task_range = range(1, task_seeds.get(task, args.seeds) + 1)
+            group = {(label, seed): outcomes[task, nm, label, seed] for label in labels for seed in task_range}
             results = {key: curve for key, (curve, _) in group.items()}
             frames, overrides = setting(task, nm)
-            print(f"\n{task}, Nm = {nm}, {frames} frames, {args.seeds} seeds, {' '.join(overrides)}")
-            print(summary(results, group, labels, seeds))
+            print(f"\n{task}, Nm = {nm}, {frames} frames, {len(task_range)} seeds, {' '.join(overrides)}")
+            print(summary(results, group, labels, task_range))
             ax = axes[row][col]
             plot_curves(ax, results, labels, args.spread)
             ax.set_title(f"{task.split('/')[1]}, Nm = {nm}")
