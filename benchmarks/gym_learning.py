@@ -2,8 +2,9 @@
 
     python benchmarks/gym_learning.py       # DrQ-v2 and SRL, 2 tasks x Nm 1, 3 x 3 seeds: ~100 min on 2 cores
     python benchmarks/gym_learning.py --noise-dims 1 2 3 --cartpole-frames 50000 --pendulum-frames 100000
-    python benchmarks/gym_learning.py --prefix fig12 --noise-dims 1 2 3 --seeds 5 --extra backbone=sac \
-        --methods srl kemertas kemertas_nonorm:kemertas,kemertas.max_norm=false   # Figure 12, on SAC
+    python benchmarks/gym_learning.py --prefix fig12 --noise-dims 1 2 3 --seeds 5 --cartpole-frames 8000 \
+        --pendulum-frames 12000 --spread std --extra backbone=sac batch_size=128 \
+        --methods srl kemertas kemertas_nonorm:kemertas,kemertas.max_norm=false   # Figure 12 on SAC: ~2.5 h
 
 A method is an agent name, or ``label:agent,key=value,...`` for a variant with its own overrides (its runs
 go to an experiment of their own, ``<prefix>_<label>_nm<N>``).
