@@ -118,7 +118,9 @@ def test_an_interrupted_sweep_relaunched_completes_every_run_once(tmp_path):
     grid = write_grid(tmp_path / "two.yaml", frames=6000, seeds=(1, 2))
     runs = tmp_path / "runs"
     command = [sys.executable, "-m", "srl.cli", "sweep", f"experiment={grid}", f"--runs-dir={runs}"]
-    sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    # As from a terminal: a test run in the background inherits SIGINT ignored, and Python keeps it so.
+    sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     runs_of_grid = load_grid(str(grid), runs).runs
     try:
         wait_for(lambda: any((r.run_dir / "checkpoint.pt").exists() for r in runs_of_grid), 180, "a checkpoint")
