@@ -17,15 +17,19 @@ from srl.errors import UserError
 REFERENCE = Path(__file__).parent / "reference" / "drqv2"
 
 
-def mean_curve(runs, column):
-    """(frames, mean, std, seeds) over ``runs`` at the evaluation frames every one of them has."""
-    curves = [dict(zip(*run.curve(column))) for run in runs]
+def _mean_over(curves):
+    """(frames, mean, std, seeds) of {frame: value} curves at the frames every one of them has, or None."""
     curves = [c for c in curves if c]
     if not curves:
         return None
     frames = sorted(set.intersection(*(set(c) for c in curves)))
     values = np.array([[c[f] for f in frames] for c in curves], dtype=float)
     return np.array(frames), values.mean(0), values.std(0), len(curves)
+
+
+def mean_curve(runs, column):
+    """(frames, mean, std, seeds) over ``runs`` at the evaluation frames every one of them has."""
+    return _mean_over([dict(zip(*run.curve(column))) for run in runs])
 
 
 def reference_curve(task):
@@ -38,9 +42,7 @@ def reference_curve(task):
     with gzip.open(path, "rt", newline="") as f:
         for row in csv.DictReader(f):
             by_seed.setdefault(row["seed"], {})[int(row["frame"])] = float(row["episode_reward"])
-    frames = sorted(set.intersection(*(set(c) for c in by_seed.values())))
-    values = np.array([[c[f] for f in frames] for c in by_seed.values()])
-    return np.array(frames), values.mean(0), values.std(0), len(by_seed)
+    return _mean_over(list(by_seed.values()))
 
 
 def plot(runs, path, metric="reward", reference=True, columns=4):

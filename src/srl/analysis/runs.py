@@ -43,7 +43,8 @@ class Run:
         return SUCCESS_COLUMN.get(self.task.partition("/")[0])
 
 
-def _read_evals(path):
+def read_evals(path):
+    """eval.csv's rows as floats (missing values NaN), in frame order."""
     with open(path, newline="") as f:
         rows = []
         for row in csv.DictReader(f):
@@ -77,7 +78,7 @@ def find_runs(root):
         task = cfg.task_name
         runs.append(Run(path=run_dir, method=_method(root, run_dir, task), task=task, seed=int(cfg.seed),
                         num_train_frames=int(cfg.num_train_frames), num_eval_episodes=int(cfg.num_eval_episodes),
-                        evals=_read_evals(eval_csv)))
+                        evals=read_evals(eval_csv)))
     if not runs:
         raise UserError(f"{root} holds no run (a folder with config.yaml and eval.csv): pass the directory "
                         f"that `srl train` or `srl sweep` wrote, e.g. runs/table4")

@@ -8,7 +8,6 @@ The training process dies with its Ray worker (``PR_SET_PDEATHSIG``), so a retry
 writing to the run directory.
 """
 
-import csv
 import ctypes
 import os
 import signal
@@ -17,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from srl.analysis.runs import read_evals
 from srl.errors import UserError
 
 
@@ -68,9 +68,8 @@ def finished(run):
     path = run.run_dir / "eval.csv"
     if not path.is_file():
         return False
-    with open(path, newline="") as f:
-        frames = [int(float(row["frame"])) for row in csv.DictReader(f)]
-    return bool(frames) and frames[-1] >= run.cfg.num_train_frames
+    evals = read_evals(path)
+    return bool(evals) and evals[-1]["frame"] >= run.cfg.num_train_frames
 
 
 def _started(run, since):
