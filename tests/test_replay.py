@@ -234,3 +234,98 @@ def test_proprioception_comes_back_at_the_start_and_the_nstep_end():
     fill(plain, episodes[:3])
     with pytest.raises(UserError, match="proprioception changed"):
         restored.load_state_dict(plain.state_dict())
+
+
+def fill_lanes(buffer, lanes):
+    """Each lane's episodes, written interleaved step by step as N environments stepped together write them."""
+    cursors = [(0, 0) for _ in lanes]  # (episode index, t) per lane
+    while any(index < len(episodes) for (index, _), episodes in zip(cursors, lanes)):
+        for lane, episodes in enumerate(lanes):
+            index, t = cursors[lane]
+            if index >= len(episodes):
+                continue
+            episode = episodes[index]
+            if t == 0:
+                buffer.add_first(episode["obs"][0], lane=lane)
+            else:
+                final = t == episode["length"]
+                buffer.add(episode["action"][t], episode["reward"][t], episode["obs"][t],
+                           terminated=final and episode["ending"] == "terminated",
+                           truncated=final and episode["ending"] == "truncated", lane=lane)
+            cursors[lane] = (index + 1, 0) if t == episode["length"] else (index, t + 1)
+
+
+@pytest.mark.parametrize("sync_free", [False, True])
+def test_lanes_keep_each_environments_episodes_apart_and_cover_every_valid_start(sync_free):
+    rng = np.random.default_rng(11)
+    # Episode ids are unique over lanes: lane l holds ids 100 l, 100 l + 1, ...
+    lanes = [[dict(e, id=100 * lane + e["id"], obs=[np.array([100 * lane + e["id"], t], np.float32)
+                                                     for t in range(e["length"] + 1)])
+              for e in make_episodes(rng, 12)] for lane in range(3)]
+    by_id = {e["id"]: e for episodes in lanes for e in episodes}
+    buffer = ReplayBuffer(9_000, (2,), torch.float32, 2, frame_stack=3, nstep=3, discount=GAMMA, seed=0,
+                          num_lanes=3, sync_free=sync_free)
+    fill_lanes(buffer, lanes)
+    seen = set()
+    for _ in range(60):
+        batch = buffer.sample(64, window=2)
+        for i in range(64):
+            episode_id, t = (int(v) for v in batch.obs[i, -2:])
+            seen.add((episode_id, t))
+            for key, value in brute_force(by_id[episode_id], t, 3, 3, 2).items():
+                got = getattr(batch, key)[i].numpy()
+                np.testing.assert_allclose(got, np.reshape(value, got.shape), rtol=1e-5, atol=1e-6, err_msg=key)
+    assert seen == valid_starts(list(by_id.values()), 3, 3)
+
+
+def test_a_lane_ring_evicts_its_own_oldest_entries_only():
+    rng = np.random.default_rng(4)
+    lanes = [[dict(e, id=100 * lane + e["id"], obs=[np.array([100 * lane + e["id"], t], np.float32)
+                                                     for t in range(e["length"] + 1)])
+              for e in make_episodes(rng, 40, open_last=False)] for lane in range(2)]
+    buffer = ReplayBuffer(120, (2,), torch.float32, 2, frame_stack=2, nstep=2, discount=GAMMA, seed=1, num_lanes=2)
+    fill_lanes(buffer, lanes)
+    kept = set()
+    for lane, episodes in enumerate(lanes):  # the last 60 entries of each lane are what its ring holds
+        entries = [(e["id"], t) for e in episodes for t in range(e["length"] + 1)]
+        kept |= set(entries[-60:])
+    for _ in range(30):
+        batch = buffer.sample(32)
+        for i in range(32):
+            for frame in batch.obs[i].reshape(2, 2).tolist() + batch.next_obs[i].reshape(2, 2).tolist():
+                assert (int(frame[0]), int(frame[1])) in kept
+
+
+@pytest.mark.parametrize("lanes,window", [(1, 0), (1, 3), (3, 2)])
+def test_the_sync_free_sampler_gives_the_rejection_samplers_batches(lanes, window):
+    """The device path's one fixed draw keeps the first B valid candidates, which is what rejection returns
+    whenever its first draw suffices: the same batches, field for field, from the same seed."""
+    rng = np.random.default_rng(lanes * 10 + window)
+    episodes = [make_episodes(rng, 15) for _ in range(lanes)]
+    make = lambda sync_free: ReplayBuffer(10_000, (2,), torch.float32, 2, frame_stack=3, nstep=3,  # noqa: E731
+                                          discount=GAMMA, seed=3, num_lanes=lanes, sync_free=sync_free)
+    host, device = make(False), make(True)
+    for buffer in (host, device):
+        fill_lanes(buffer, episodes)
+    for _ in range(20):
+        a, b = host.sample(48, window=window), device.sample(48, window=window)
+        for name in ("obs", "action", "reward", "discount", "next_obs", "window_obs", "window_action",
+                     "window_reward", "window_mask"):
+            if getattr(a, name) is not None or getattr(b, name) is not None:
+                assert torch.equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_lanes_round_trip_through_a_checkpoint():
+    rng = np.random.default_rng(8)
+    episodes = [make_episodes(rng, 10) for _ in range(2)]
+    make = lambda: ReplayBuffer(60, (2,), torch.float32, 2, frame_stack=2, nstep=2, discount=GAMMA,  # noqa: E731
+                                seed=5, num_lanes=2)
+    original = make()
+    fill_lanes(original, episodes)
+    restored = make()
+    restored.load_state_dict(original.state_dict())
+    for _ in range(5):
+        a, b = original.sample(16), restored.sample(16)
+        assert torch.equal(a.obs, b.obs) and torch.equal(a.reward, b.reward)
+    with pytest.raises(UserError, match="number of environments"):
+        ReplayBuffer(60, (2,), torch.float32, 2, frame_stack=2, nstep=2, seed=5).load_state_dict(original.state_dict())

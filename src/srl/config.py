@@ -152,9 +152,18 @@ class Config:
     eval_every_frames: int = 10000
     num_eval_episodes: int = 10
     update_every_steps: int = 2
+    # N environments in worker processes, stepped together; actions for all in one forward pass, and the
+    # same updates per agent step as with one (N environments: N / update_every_steps updates an iteration).
+    num_envs: int = 1
+    # null (auto): a process per environment when num_envs > 1, and always for MetaWorld and Adroit (their GL
+    # contexts collide, spec/envs.md 5); true: always; false: in the trainer's process (num_envs=1 only).
+    env_processes: Optional[bool] = None
     # --- replay ---
     replay_buffer_size: int = 200_000  # Table 3 (DrQ-v2: 1e6)
     replay_device: str = "cpu"  # cpu, or same (the training device: keeps frames on the GPU)
+    # The device data path: sampling without a host sync (a fixed candidate draw) and augmentation by one
+    # gather. null (auto): on when the replay lives on a GPU; true runs the same code on the CPU (same batches).
+    device_pipeline: Optional[bool] = None
     nstep: int = 3
     batch_size: int = 256
     discount: float = 0.99
@@ -167,6 +176,11 @@ class Config:
     stddev_clip: float = 0.3
     precision: str = "fp32"  # fp32, or bf16 (autocast of the networks; losses stay fp32)
     channels_last: bool = True
+    # torch.compile of the update (losses, backward, optimiser steps); cuda_graphs: replay it as CUDA graphs
+    # (mode reduce-overhead) on a GPU; capturable: Adam's state and step count on the device (fused on CUDA).
+    compile: bool = False
+    cuda_graphs: bool = True
+    capturable: bool = True
     # --- outputs ---
     save_video: bool = False
     use_tb: bool = True
@@ -238,7 +252,7 @@ def validate(cfg):
             raise UserError(f"{key}={value} is not one of {', '.join(choices)}")
     positive = ("frame_stack", "action_repeat", "image_size", "num_train_frames", "eval_every_frames",
                 "update_every_steps", "replay_buffer_size", "nstep", "batch_size", "feature_dim",
-                "hidden_dim", "checkpoint_every_frames")
+                "hidden_dim", "checkpoint_every_frames", "num_envs")
     for key in positive:
         if cfg[key] < 1:
             raise UserError(f"{key}={cfg[key]} must be at least 1")
@@ -258,6 +272,9 @@ def validate(cfg):
                         f"(action_repeat={cfg.action_repeat})")
     if cfg.replay_device not in ("cpu", "same"):
         raise UserError(f"replay_device={cfg.replay_device} must be cpu or same")
+    if cfg.num_envs > 1 and cfg.env_processes is False:
+        raise UserError(f"num_envs={cfg.num_envs} steps its environments in worker processes: drop "
+                        "env_processes=false")
     if cfg.device != "auto" and not (cfg.device == "cpu" or cfg.device.startswith("cuda")):
         raise UserError(f"device={cfg.device} must be auto, cpu, cuda or cuda:<index>")
     lookahead = max(cfg.nstep, cfg.srl.T if cfg.agent.name == "srl" else 1)

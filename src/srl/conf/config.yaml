@@ -29,9 +29,12 @@ num_seed_frames: 4000
 eval_every_frames: 10000
 num_eval_episodes: 10
 update_every_steps: 2
+num_envs: 1
+env_processes: null  # auto
 
 replay_buffer_size: 200000
 replay_device: cpu
+device_pipeline: null  # auto
 nstep: 3
 batch_size: 256
 discount: 0.99
@@ -43,6 +46,9 @@ critic_target_tau: 0.01
 stddev_clip: 0.3
 precision: fp32
 channels_last: true
+compile: false
+cuda_graphs: true
+capturable: true
 
 save_video: false
 use_tb: true

@@ -13,11 +13,13 @@ single ``randint`` call and return the same values.
 import torch
 
 
-def random_shift(images, pad=4, generator=None):
+def random_shift(images, pad=4, generator=None, gather=None):
+    """``gather``: crop by one gather (the device path, no host round trip); None picks it off the CPU."""
     batch = images.shape[0]
     shift = torch.randint(0, 2 * pad + 1, (2, batch), device=images.device, generator=generator)
-    crop = _crop_padded if images.device.type == "cpu" else _crop_clamped
-    return crop(images, shift, pad)
+    if gather is None:
+        gather = images.device.type != "cpu"
+    return (_crop_clamped if gather else _crop_padded)(images, shift, pad)
 
 
 def _crop_clamped(images, shift, pad):

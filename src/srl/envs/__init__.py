@@ -1,6 +1,6 @@
 """Environment suites behind one factory: ``make_env(cfg, seed, evaluation=False)``."""
 
-from srl.envs.base import FrameStack
+from srl.envs.base import FrameStack, time_renders
 from srl.envs.gl import ensure_gl_backend
 from srl.envs.process import ProcessEnv
 from srl.errors import UserError
@@ -15,43 +15,46 @@ SUITES = {"dmc": ("srl.envs.dmc", "dmc", "pip install -e '.[dmc]'"),
 _PROCESS_SUITES = {"metaworld": ("MetaWorldEnv", "corner2"), "adroit": ("AdroitEnv", "vil_camera")}
 
 
-def make_env(cfg, seed, evaluation=False):
+def make_env(cfg, seed, evaluation=False, process=None):
     """Build the environment of ``cfg.task_name`` (``suite/name``) with the config's render settings.
 
     ``evaluation=True`` builds the evaluation env: for the gym suite it is the non-sparse task unless
-    ``cfg.eval_sparse`` (spec 6.4: [KEM] applies ``sparsity`` to the training env only).
+    ``cfg.eval_sparse`` (spec 6.4: [KEM] applies ``sparsity`` to the training env only). ``process``: True
+    builds it in a worker process of its own (:class:`ProcessEnv`), False in this one; None takes the suite's
+    need (MetaWorld and Adroit always get a process) or ``cfg.env_processes`` when that is set.
     """
     suite, _, name = cfg.task_name.partition("/")
     module = _import_suite(suite)
-    if suite == "dmc":
-        if not module.is_known(name):
+    if not module.is_known(name):
+        if suite == "dmc":
             raise UserError(f"dm_control has no task {name!r}")
-        try:
-            return module.DMCEnv(name, seed, obs=cfg.obs, action_repeat=cfg.action_repeat,
-                                 image_size=cfg.image_size, max_episode_frames=cfg.max_episode_frames,
-                                 fast_render=cfg.fast_render, msaa=cfg.msaa)
-        except ValueError as error:
-            raise UserError(str(error)) from None
-    if suite == "gym":
-        if not module.is_known(name):
-            raise UserError(f"the gym suite has no task {name!r}: choose one of {', '.join(module.TASKS)}")
+        names = ", ".join(module.TASKS)
+        raise UserError(f"the {suite} suite has no task {name!r}: choose one of {names}"
+                        + (", or see the README for every name" if suite in _PROCESS_SUITES else ""))
+    if suite == "dmc":
+        class_name, kwargs = "DMCEnv", dict(obs=cfg.obs, action_repeat=cfg.action_repeat, image_size=cfg.image_size,
+                                            max_episode_frames=cfg.max_episode_frames, fast_render=cfg.fast_render,
+                                            msaa=cfg.msaa)
+    elif suite == "gym":
         sparsity = cfg.sparsity if not evaluation or cfg.eval_sparse else 1.0
-        return module.GymSparseEnv(name, seed, obs=cfg.obs, action_repeat=cfg.action_repeat,
-                                   max_episode_frames=cfg.max_episode_frames, sparsity=sparsity,
-                                   noise_dims=cfg.noise_dims)
-    if suite in _PROCESS_SUITES:
-        if not module.is_known(name):
-            raise UserError(f"the {suite} suite has no task {name!r}: choose one of {', '.join(module.TASKS)}, "
-                            "or see the README for every name")
+        class_name, kwargs = "GymSparseEnv", dict(obs=cfg.obs, action_repeat=cfg.action_repeat,
+                                                  max_episode_frames=cfg.max_episode_frames, sparsity=sparsity,
+                                                  noise_dims=cfg.noise_dims)
+    else:
         class_name, camera = _PROCESS_SUITES[suite]
-        try:
-            return ProcessEnv(module.__name__, class_name, name=name, seed=seed, obs=cfg.obs,
-                              action_repeat=cfg.action_repeat, image_size=cfg.image_size,
-                              max_episode_frames=cfg.max_episode_frames, fast_render=cfg.fast_render,
-                              msaa=cfg.msaa, camera=cfg.camera or camera, reward=cfg.reward)
-        except ValueError as error:
-            raise UserError(str(error)) from None
-    raise UserError(f"unknown suite {suite!r}: choose one of {', '.join(SUITES)}")
+        kwargs = dict(obs=cfg.obs, action_repeat=cfg.action_repeat, image_size=cfg.image_size,
+                      max_episode_frames=cfg.max_episode_frames, fast_render=cfg.fast_render, msaa=cfg.msaa,
+                      camera=cfg.camera or camera, reward=cfg.reward)
+    if process is None:
+        process = suite in _PROCESS_SUITES or bool(cfg.env_processes)
+    if suite in _PROCESS_SUITES and not process:
+        raise UserError(f"{suite} environments render in processes of their own: drop env_processes=false")
+    try:
+        if process:
+            return ProcessEnv(module.__name__, class_name, name=name, seed=seed, **kwargs)
+        return time_renders(getattr(module, class_name)(name, seed, **kwargs))
+    except ValueError as error:
+        raise UserError(str(error)) from None
 
 
 def proprio_dim(cfg):
@@ -73,4 +76,4 @@ def _import_suite(suite):
         raise UserError(f"the {suite} suite is not installed ({error.name} is missing): run {install}") from None
 
 
-__all__ = ["FrameStack", "make_env", "proprio_dim", "SUITES"]
+__all__ = ["FrameStack", "make_env", "proprio_dim", "SUITES", "time_renders"]

@@ -5,12 +5,36 @@ An environment follows the gymnasium API: ``reset(seed=None) -> (obs, info)`` an
 float32 state vector; frame stacking happens in the replay buffer and in :class:`FrameStack`, so each
 frame is stored once. Actions are float32 in [-1, 1]. ``terminated`` means the MDP ended (no bootstrap);
 ``truncated`` means a time limit cut it (bootstrap). Each env also exposes ``get_rng_state()`` and
-``set_rng_state()`` so a resumed run replays the same episodes.
+``set_rng_state()`` so a resumed run replays the same episodes, and ``make_env`` adds
+``take_render_seconds()`` (:func:`time_renders`).
 """
 
+import time
 from collections import deque
 
 import numpy as np
+
+
+def time_renders(env):
+    """Count the seconds ``env.render`` takes, however it is called (a pixel suite's ``step`` renders its
+    observation through it); ``env.take_render_seconds()`` returns them and starts the count again."""
+    render = env.render
+    env.render_seconds = 0.0
+
+    def timed(*args, **kwargs):
+        started = time.perf_counter()
+        try:
+            return render(*args, **kwargs)
+        finally:
+            env.render_seconds += time.perf_counter() - started
+
+    def take_render_seconds():
+        seconds, env.render_seconds = env.render_seconds, 0.0
+        return seconds
+
+    env.render = timed
+    env.take_render_seconds = take_render_seconds
+    return env
 
 
 class FrameStack:

@@ -19,7 +19,7 @@ from multiprocessing.connection import Connection
 
 from srl.errors import UserError
 
-_CALLS = ("reset", "step", "render", "get_rng_state", "set_rng_state")
+_CALLS = ("reset", "step", "render", "get_rng_state", "set_rng_state", "take_render_seconds")
 
 
 def serve(fd):
@@ -27,7 +27,9 @@ def serve(fd):
     conn = Connection(fd)
     module, class_name, kwargs = conn.recv()
     try:
-        env = getattr(importlib.import_module(module), class_name)(**kwargs)
+        from srl.envs.base import time_renders
+
+        env = time_renders(getattr(importlib.import_module(module), class_name)(**kwargs))
         conn.send((True, (env.observation_space, env.action_space)))
     except Exception as error:  # noqa: BLE001 - every failure goes back to the parent
         conn.send((False, _portable(error)))
@@ -78,9 +80,16 @@ class ProcessEnv:
         raise AttributeError(method)
 
     def _call(self, method, *args, **kwargs):
+        self.send(method, *args, **kwargs)
+        return self._receive()
+
+    def send(self, method, *args, **kwargs):
+        """Start a call without waiting for it (:meth:`receive` takes its answer): N environments step at once."""
         if self._conn is None:
             raise RuntimeError(f"{self.description} is closed")
         self._conn.send((method, args, kwargs))
+
+    def receive(self):
         return self._receive()
 
     def _receive(self):
