@@ -16,7 +16,7 @@ from srl.config import load_config
 from srl.train import checkpoint
 from srl.train.trainer import Trainer
 
-TIMING = {"fps", "total_time"}
+TIMING = {"fps", "total_time", "frames_per_hour", "time_env", "time_render", "time_act", "time_update"}
 
 
 def rows(path):
@@ -56,9 +56,10 @@ def test_a_tiny_run_writes_its_files(tiny):
     assert str(run_dir).endswith("cartpole_balance/drqv2/seed1")
 
 
-def test_a_killed_run_resumes_to_the_same_weights_and_logs(tiny, tmp_path):
-    reference = Trainer(load_config(tiny + ["experiment=whole"]), quiet=True).run()
-    args = tiny + ["experiment=killed"]
+@pytest.mark.parametrize("envs", [[], ["num_envs=2"]], ids=["one_env", "two_envs"])
+def test_a_killed_run_resumes_to_the_same_weights_and_logs(tiny, tmp_path, envs):
+    reference = Trainer(load_config(tiny + envs + ["experiment=whole"]), quiet=True).run()
+    args = tiny + envs + ["experiment=killed"]
     process = subprocess.Popen([sys.executable, "-m", "srl.cli", "train", "--quiet", *args],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     killed_dir = tmp_path / "runs" / "killed" / "dmc" / "cartpole_balance" / "drqv2" / "seed1"

@@ -20,6 +20,7 @@ from srl.agents import make_agent
 from srl.config import Config
 from srl.data.replay import ReplayBuffer
 from srl.envs import FrameStack, make_env, proprio_dim
+from srl.envs.vector import EnvGroup, env_seed
 from srl.errors import NonFiniteLoss, UserError
 from srl.train import checkpoint, seeding
 from srl.train.logger import Logger
@@ -93,18 +94,28 @@ class Trainer:
     def _build(self):
         cfg = self.cfg
         seeding.seed_everything(cfg.seed)
-        self.train_env = make_env(cfg, cfg.seed)
-        self.eval_env = make_env(cfg, cfg.seed + EVAL_SEED_OFFSET, evaluation=True)
-        space = self.train_env.observation_space
+        process = True if cfg.num_envs > 1 else None
+        envs = []
+        try:
+            for index in range(cfg.num_envs):
+                envs.append(make_env(cfg, env_seed(cfg.seed, index), process=process))
+            self.eval_env = make_env(cfg, cfg.seed + EVAL_SEED_OFFSET, evaluation=True)
+        except BaseException:
+            for env in envs:  # no worker outlives a failed start
+                env.close()
+            raise
+        self.train_envs = EnvGroup(envs)
+        space = self.train_envs.observation_space
         obs_dtype = torch.uint8 if space.dtype == np.uint8 else torch.float32
         obs_shape = (space.shape[0] * cfg.frame_stack, *space.shape[1:])
-        self.action_dim = self.train_env.action_space.shape[0]
+        self.action_dim = self.train_envs.action_space.shape[0]
         self.proprio_dim = proprio_dim(cfg)
         self.agent = make_agent(cfg, obs_shape, obs_dtype, self.action_dim, self.device, self.proprio_dim)
         buffer_device = self.device if cfg.replay_device == "same" else torch.device("cpu")
         self.buffer = ReplayBuffer(cfg.replay_buffer_size, space.shape, obs_dtype, self.action_dim,
                                    frame_stack=cfg.frame_stack, nstep=cfg.nstep, discount=cfg.discount,
-                                   device=buffer_device, seed=cfg.seed, proprio_dim=self.proprio_dim)
+                                   device=buffer_device, seed=cfg.seed, proprio_dim=self.proprio_dim,
+                                   num_lanes=cfg.num_envs, sync_free=device_pipeline(cfg, buffer_device))
         self.action_rng = np.random.default_rng(cfg.seed)
         self.step = 0
         self.episode = 0
@@ -132,7 +143,8 @@ class Trainer:
         episode_length = (cfg.max_episode_frames or 1000) // cfg.action_repeat
         write_run_info(self.run_dir, {"device": str(self.device), "render": {
             "fast_render": cfg.fast_render, "msaa": cfg.msaa, "gl": _gl_backend()},
-            "resumed_from_frame": self.frame if state is not None else None})
+            "resumed_from_frame": self.frame if state is not None else None, "num_envs": cfg.num_envs,
+            "device_pipeline": self.buffer.sync_free})
         # Rows and events past the checkpoint (or all of them, without one) belong to lost work: drop them.
         self.logger = Logger(self.run_dir, cfg.use_tb, resume_frame=self.frame)
         self.logger.restore(state["logger"] if state is not None else {"train_rows": 0, "eval_rows": 0})
@@ -152,7 +164,7 @@ class Trainer:
             if self.frame >= self.next_eval_frame:
                 self._evaluate()
             while self.step < train_steps:
-                if not self._train_episode(train_steps, seed_steps):
+                if not self._train_round(train_steps, seed_steps):
                     break  # the frame budget ended mid-episode
                 if self.frame >= self.next_eval_frame:
                     self._evaluate()
@@ -165,65 +177,104 @@ class Trainer:
         finally:
             self._bar.close()
             self.logger.close()
-            self.train_env.close()
+            self.train_envs.close()
             self.eval_env.close()
         return self.run_dir
 
-    def _train_episode(self, train_steps, seed_steps):
+    def _train_round(self, train_steps, seed_steps):
+        """One episode on every training environment, stepped together; one that ends first waits for the
+        others, so that a checkpoint finds every simulator between episodes. Returns False if the frame
+        budget ended it mid-episode. With one environment a round is an episode, as in DrQ-v2."""
         cfg = self.cfg
-        env, buffer, agent = self.train_env, self.buffer, self.agent
-        obs, info = env.reset()
-        proprio = self._proprio(info)
-        buffer.add_first(obs, proprio)
-        stack = FrameStack(cfg.frame_stack)
-        stacked = stack.reset(obs)
+        envs, buffer, agent = self.train_envs, self.buffer, self.agent
+        clock = dict.fromkeys(("env", "act", "update"), 0.0)
+        started = time.perf_counter()
+        resets = envs.reset(range(len(envs)))
+        clock["env"] += time.perf_counter() - started
+        stacks = [FrameStack(cfg.frame_stack) for _ in resets]
+        stacked = [stack.reset(obs) for stack, (obs, _) in zip(stacks, resets)]
+        proprio = [self._proprio(info) for _, info in resets]
+        for lane, (obs, _) in enumerate(resets):
+            buffer.add_first(obs, proprio[lane], lane=lane)
         sums, counts = {}, {}  # per key: a metric may come from some updates only (DrM's perturbation)
-        episode_reward, episode_bonus, episode_steps, started = 0.0, 0.0, 0, time.perf_counter()
-        done = False
-        while self.step < train_steps and not done:
-            if self.step < seed_steps:
-                action = self.action_rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
-            else:
-                action = agent.act(stacked, self.step, eval_mode=False, proprio=proprio)
-                if not np.isfinite(action).all():  # NaN weights: the simulator would fail next, less clearly
-                    self._stop_non_finite("the policy's action", action)
-            for _ in range(agent.updates_at(self.step, seed_steps, cfg.update_every_steps)):
-                batch = buffer.sample(cfg.batch_size, window=agent.window, window_obs=agent.window_obs)
-                metrics = agent.update(batch, self.step)
-                for key, value in metrics.items():
-                    sums[key] = sums[key] + value if key in sums else value
-                    counts[key] = counts.get(key, 0) + 1
-            obs, reward, terminated, truncated, info = env.step(action)
-            proprio = self._proprio(info)
-            next_stacked = stack.push(obs)
-            # An objective's intrinsic reward (Kemertas et al.) joins the stored reward, not the logged return.
-            bonus = agent.reward_bonus(stacked, action, next_stacked) if agent.gives_reward_bonus else 0.0
-            buffer.add(action, reward + bonus, obs, terminated, truncated, proprio)
-            stacked = next_stacked
-            episode_reward += reward
-            episode_bonus += bonus
-            episode_steps += 1
-            self.step += 1
-            done = terminated or truncated
-        self._bar.update(episode_steps * self.action_repeat)
-        if not done:
-            return False
-        self.episode += 1
+        episodes = [dict(reward=0.0, bonus=0.0, steps=0, started=started) for _ in resets]
+        running, finished = list(range(len(envs))), []
+        while running and self.step < train_steps:
+            running = running[:train_steps - self.step]  # the budget may end before every env steps
+            tick = time.perf_counter()
+            actions = [None] * len(running)
+            if self.step + len(running) > seed_steps:  # one forward pass for every env past the seed phase
+                policy = agent.act(np.stack([stacked[lane] for lane in running]), self.step, eval_mode=False,
+                                   proprio=None if self.proprio_dim == 0 else np.stack([proprio[i] for i in running]),
+                                   batched=True)
+                if not np.isfinite(policy).all():  # NaN weights: the simulator would fail next, less clearly
+                    self._stop_non_finite("the policy's action", policy)
+            for k in range(len(running)):
+                if self.step + k < seed_steps:
+                    actions[k] = self.action_rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
+                else:
+                    actions[k] = policy[k]
+            clock["act"] += time.perf_counter() - tick
+            tick = time.perf_counter()
+            for k in range(len(running)):  # the updates of every step this iteration makes, in step order
+                for _ in range(agent.updates_at(self.step + k, seed_steps, cfg.update_every_steps)):
+                    batch = buffer.sample(cfg.batch_size, window=agent.window, window_obs=agent.window_obs)
+                    metrics = agent.update(batch, self.step + k)
+                    for key, value in metrics.items():
+                        sums[key] = sums[key] + value if key in sums else value
+                        counts[key] = counts.get(key, 0) + 1
+            clock["update"] += time.perf_counter() - tick
+            tick = time.perf_counter()
+            results = envs.step(running, actions)
+            clock["env"] += time.perf_counter() - tick
+            still_running = []
+            for k, (lane, (obs, reward, terminated, truncated, info)) in enumerate(zip(running, results)):
+                proprio[lane] = self._proprio(info)
+                next_stacked = stacks[lane].push(obs)
+                # An objective's intrinsic reward (Kemertas et al.) joins the stored reward, not the logged return.
+                bonus = (agent.reward_bonus(stacked[lane], actions[k], next_stacked) if agent.gives_reward_bonus
+                         else 0.0)
+                buffer.add(actions[k], reward + bonus, obs, terminated, truncated, proprio[lane], lane=lane)
+                stacked[lane] = next_stacked
+                episode = episodes[lane]
+                episode["reward"] += reward
+                episode["bonus"] += bonus
+                episode["steps"] += 1
+                if terminated or truncated:
+                    finished.append(dict(episode, frame=self.frame + (k + 1) * self.action_repeat,
+                                         step=self.step + k + 1, update=agent.num_updates,
+                                         elapsed=time.perf_counter() - episode["started"]))
+                else:
+                    still_running.append(lane)
+            self.step += len(running)
+            running = still_running
+        frames = sum(episode["steps"] for episode in episodes) * self.action_repeat
+        self._bar.update(frames)
         elapsed = time.perf_counter() - started
-        row = {"frame": self.frame, "step": self.step, "update": agent.num_updates, "episode": self.episode,
-               "episode_reward": episode_reward, "episode_length": episode_steps * self.action_repeat,
-               "buffer_size": len(buffer), "fps": episode_steps * self.action_repeat / max(elapsed, 1e-9),
-               "total_time": self._total_time()}
-        if agent.gives_reward_bonus:
-            row["episode_bonus"] = episode_bonus
+        render = float(np.mean(envs.take_render_seconds()))  # the envs render in parallel: the mean is the wait
+        timing = {"frames_per_hour": frames / max(elapsed, 1e-9) * 3600, "time_env": clock["env"],
+                  "time_render": render, "time_act": clock["act"], "time_update": clock["update"]}
         averaged = {key: (value / counts[key]).item() for key, value in sums.items()}
-        row.update(averaged)
-        self.logger.log("train", row)
-        self._bar.set_postfix(fps=f"{row['fps']:.0f}", R=f"{episode_reward:.1f}", refresh=False)
+        for episode in finished:
+            self.episode += 1
+            row = {"frame": episode["frame"], "step": episode["step"], "update": episode["update"],
+                   "episode": self.episode, "episode_reward": episode["reward"],
+                   "episode_length": episode["steps"] * self.action_repeat, "buffer_size": len(buffer),
+                   "fps": episode["steps"] * self.action_repeat / max(episode["elapsed"], 1e-9),
+                   "total_time": self._total_time(), **timing}
+            if agent.gives_reward_bonus:
+                row["episode_bonus"] = episode["bonus"]
+            row.update(averaged)
+            self.logger.log("train", row)
+        if finished:
+            last = finished[-1]
+            self._bar.set_postfix(fps=f"{frames / max(elapsed, 1e-9):.0f}",
+                                  fph=f"{timing['frames_per_hour'] / 1e6:.2f}M", R=f"{last['reward']:.1f}",
+                                  refresh=False)
         bad = [key for key, value in averaged.items() if not math.isfinite(value)]
         if bad:
             self._stop_non_finite(bad[0], averaged[bad[0]])
-        return True
+        return len(finished) == len(envs)
 
     def _proprio(self, info):
         return info["proprio"] if self.proprio_dim else None
@@ -299,7 +350,7 @@ class Trainer:
             "buffer": self.buffer.state_dict(),
             "rng": seeding.rng_state(),
             "action_rng": self.action_rng.bit_generator.state,
-            "train_env_rng": self.train_env.get_rng_state(),
+            "train_env_rng": self.train_envs.get_rng_state(),
             "eval_env_rng": self.eval_env.get_rng_state(),
             "logger": self.logger.state(),
         }
@@ -323,7 +374,8 @@ class Trainer:
         self.buffer.load_state_dict(state["buffer"])
         seeding.set_rng_state(state["rng"])
         self.action_rng.bit_generator.state = state["action_rng"]
-        self.train_env.set_rng_state(state["train_env_rng"])
+        states = state["train_env_rng"]
+        self.train_envs.set_rng_state(states if isinstance(states, list) else [states])  # a checkpoint from before num_envs
         self.eval_env.set_rng_state(state["eval_env_rng"])
 
     # --- helpers ---
@@ -333,6 +385,14 @@ class Trainer:
     def _say(self, message):
         if not self.quiet:
             tqdm.write(message)
+
+
+def device_pipeline(cfg, buffer_device):
+    """Whether sampling and augmentation take the device path (no host sync): ``device_pipeline``, or by default
+    whenever the replay lives off the CPU."""
+    if cfg.device_pipeline is None:
+        return buffer_device.type != "cpu"
+    return bool(cfg.device_pipeline)
 
 
 def _gl_backend():

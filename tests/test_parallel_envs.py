@@ -1,0 +1,76 @@
+"""N training environments in worker processes, stepped together (num_envs), against the one-environment run."""
+
+import pytest
+import torch
+
+from srl.config import load_config
+from srl.envs.vector import env_seed
+from srl.errors import UserError
+from srl.train import checkpoint
+from srl.train.trainer import Trainer
+from test_train import rows, without_timing
+
+
+def weights(run_dir):
+    agent = checkpoint.load(run_dir / "checkpoint.pt")["agent"]
+    return {f"{part}.{key}": value for part in ("encoder", "actor", "critic", "critic_target")
+            for key, value in agent[part].items()}
+
+
+@pytest.mark.parametrize("agent", ["drqv2", "srl"])
+def test_one_environment_in_a_worker_process_is_the_in_process_run_bit_for_bit(tiny, agent):
+    overrides = tiny + [f"agent={agent}", "num_train_frames=400"]
+    local = Trainer(load_config(overrides + ["experiment=local", "env_processes=false"]), quiet=True).run()
+    worker = Trainer(load_config(overrides + ["experiment=worker", "env_processes=true"]), quiet=True).run()
+    for name in ("train.csv", "eval.csv"):
+        assert without_timing(rows(local / name)) == without_timing(rows(worker / name)), name
+    a, b = weights(local), weights(worker)
+    assert a.keys() == b.keys() and all(torch.equal(a[key], b[key]) for key in a)
+
+
+def test_four_environments_keep_the_update_to_data_ratio(tiny):
+    overrides = tiny + ["num_train_frames=800"]
+    one = Trainer(load_config(overrides + ["experiment=one"]), quiet=True).run()
+    four = Trainer(load_config(overrides + ["experiment=four", "num_envs=4"]), quiet=True).run()
+    seed_steps, steps = 100 // 2, 800 // 2
+    expected = len([s for s in range(seed_steps, steps) if s % 2 == 0])  # one update every 2 agent steps
+    for run_dir, n in ((one, 1), (four, 4)):
+        train = rows(run_dir / "train.csv")
+        assert int(train[-1]["step"]) == steps and int(train[-1]["update"]) == expected
+        # After every round (an episode on each env): one update per 2 agent steps past the seed phase.
+        for row in train[n - 1::n]:
+            assert int(row["update"]) == len([s for s in range(seed_steps, int(row["step"])) if s % 2 == 0])
+    train = rows(four / "train.csv")
+    assert len(train) == len(rows(one / "train.csv")) == 8  # 400 agent steps in episodes of 50
+    # Four environments with seeds of their own: the first round's four episodes are four different episodes.
+    assert len({row["episode_reward"] for row in train[:4]}) == 4
+    state = checkpoint.load(four / "checkpoint.pt")
+    assert state["buffer"]["lane_written"] == [2 * 51] * 4  # each lane: its 2 episodes of 50 steps and their resets
+    assert len(state["train_env_rng"]) == 4
+    assert float(train[-1]["frames_per_hour"]) > 0 and float(train[-1]["time_env"]) > 0
+
+
+def test_timing_columns_say_where_the_time_goes(tiny):
+    run_dir = Trainer(load_config(tiny + ["num_train_frames=400"]), quiet=True).run()
+    for row in rows(run_dir / "train.csv"):
+        parts = {key: float(row[key]) for key in ("time_env", "time_render", "time_act", "time_update")}
+        assert all(value >= 0 for value in parts.values())
+        assert parts["time_render"] <= parts["time_env"]  # pixels are rendered inside the env step
+        assert parts["time_render"] > 0  # a pixel task renders every step
+        # The round's wall clock holds its env steps, acting and updates (and the buffer writes besides).
+        accounted = parts["time_env"] + parts["time_act"] + parts["time_update"]
+        elapsed = float(row["episode_length"]) / float(row["frames_per_hour"]) * 3600
+        assert accounted <= elapsed * 1.0001 and accounted >= 0.5 * elapsed
+
+
+def test_environment_seeds_are_the_run_seed_then_streams_of_their_own():
+    assert env_seed(7, 0) == 7
+    seeds = [env_seed(seed, index) for seed in range(1, 6) for index in range(8)]
+    assert len(set(seeds)) == len(seeds)
+
+
+def test_num_envs_refuses_in_process_environments_with_one_sentence():
+    with pytest.raises(UserError, match="worker processes"):
+        load_config(["num_envs=2", "env_processes=false"])
+    with pytest.raises(UserError, match="at least 1"):
+        load_config(["num_envs=0"])
