@@ -286,6 +286,12 @@ def validate(cfg):
     if "/" in cfg.experiment or cfg.experiment in ("", ".", ".."):
         raise UserError(f"experiment={cfg.experiment!r} must be a plain name without '/'")
     parse_schedule(cfg.stddev_schedule)
+    if cfg.compile and cfg.backbone.name == "sac":
+        raise UserError("compile=true compiles the DrQ-v2 backbone's update and the SAC backbone's runs eagerly: "
+                        "pass compile=false with backbone=sac")
+    if cfg.compile and cfg.agent.name == "drm":
+        raise UserError("compile=true covers the DrQ-v2 backbone and its objectives, not DrM's host-side hooks "
+                        "(dormant ratios, resets): pass compile=false with agent=drm")
     _validate_gym(cfg)
     _validate_robotics(cfg)
     _validate_objectives(cfg)

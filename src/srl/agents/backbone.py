@@ -9,12 +9,25 @@ and implements ``act``, ``update``, ``modules`` and ``optimizers``.
 import torch
 
 
+def adam_options(device, capturable, compiled):
+    """Keyword arguments of the backbone's Adams: none on the CPU (today's Adam, whatever the switches); on CUDA
+    with ``capturable``, the step count on the device, and the fused kernel when the step runs eagerly. A compiled
+    step uses the capturable foreach Adam instead: Inductor fuses its foreach ops itself and can record them in a
+    CUDA graph, where the fused op would be an opaque call (PyTorch's own compiled-optimizer benchmarks do the same).
+    """
+    if torch.device(device).type != "cuda" or not capturable:
+        return {}
+    return {"capturable": True, "foreach": True} if compiled else {"capturable": True, "fused": True}
+
+
 class Backbone:
+    adam_options = {}  # extra Adam keywords (see adam_options); a backbone sets them before making its optimisers
+
     def objective_optimizer(self, lr):
         """One Adam over every objective's parameter groups (an objective may give some their own rate)."""
         groups = [group for objective in self.objectives for group in objective.param_groups(lr)]
         groups = [group for group in groups if group["params"]]
-        return torch.optim.Adam(groups, lr=lr) if groups else None
+        return torch.optim.Adam(groups, lr=lr, **self.adam_options) if groups else None
 
     @property
     def window(self):

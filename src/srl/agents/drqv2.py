@@ -13,6 +13,10 @@ the actor never trains the encoder. A mechanism (srl/agents/mechanism.py: DrM) c
 bootstrap value and when the networks are reset, through hooks called in the order that file gives.
 With ``proprio_dim`` > 0 (Adroit's hand state, ambiguity 20) actor and critic fuse q_t (q_{t+n} in the
 target) after their trunks, DrM's way; z stays the image feature.
+
+``compile=true`` runs the same update through ``torch.compile`` (see :class:`CompiledUpdate`): the augmented
+batch enters four compiled functions (encoder, critic and objective losses; their Adam steps and the target
+EMA; the actor loss; its Adam step), the two backwards run AOTAutograd's compiled backward graphs in between.
 """
 
 import contextlib
@@ -21,9 +25,10 @@ import copy
 import torch
 import torch.nn.functional as F
 
-from srl.agents.backbone import Backbone
+from srl.agents.backbone import Backbone, adam_options
 from srl.agents.objective import Encoded
 from srl.data.augment import random_shift
+from srl.errors import UserError
 from srl.nets.actor_critic import Actor, Critic, TruncatedNormal
 from srl.nets.encoders import make_encoder
 from srl.utils.malloc import keep_freed_memory
@@ -42,6 +47,8 @@ class DrQV2Agent(Backbone):
         self.tau = cfg.critic_target_tau
         self.pixels = obs_dtype == torch.uint8
         self.augment = self.pixels  # DrQ's random shift on every pixel batch
+        # The device data path crops by one gather (device_pipeline; None: whenever the frames are off the CPU).
+        self.gather_crop = cfg.device_pipeline
         self.encoder = make_encoder(obs_shape, obs_dtype, channels_last=cfg.channels_last).to(self.device)
         repr_dim = self.encoder.repr_dim
         self.proprio_dim = proprio_dim
@@ -58,12 +65,17 @@ class DrQV2Agent(Backbone):
         self.mechanism = mechanism.to(self.device) if mechanism is not None else None
         if self.mechanism is not None:
             self.mechanism.attach(self)
-        self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.lr)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr)
+        if cfg.compile and self.mechanism is not None:
+            raise UserError(f"compile=true covers the plain backbone and its objectives, not the {self.mechanism.name} "
+                            "mechanism's host-side hooks: pass compile=false")
+        self.adam_options = adam_options(self.device, cfg.capturable, cfg.compile)
+        self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.lr, **self.adam_options)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr, **self.adam_options)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr, **self.adam_options)
         self.objective_opt = self.objective_optimizer(cfg.lr)
         self.precision = cfg.precision
         self.num_updates = 0
+        self.compiled = CompiledUpdate(self, cuda_graphs=cfg.cuda_graphs) if cfg.compile else None
         if self.device.type == "cpu":
             keep_freed_memory()
 
@@ -71,6 +83,10 @@ class DrQV2Agent(Backbone):
         if self.precision == "bf16":
             return torch.autocast(self.device.type, dtype=torch.bfloat16)
         return contextlib.nullcontext()
+
+    def shift(self, frames):
+        """DrQ's random shift, by the crop of the data path in use (both give the same frames)."""
+        return random_shift(frames, gather=self.gather_crop)
 
     def modules(self):
         modules = {"encoder": self.encoder, "actor": self.actor, "critic": self.critic,
@@ -87,6 +103,11 @@ class DrQV2Agent(Backbone):
             optimizers.update(self.mechanism.optimizers())
         return optimizers
 
+    def load_state_dict(self, state):
+        super().load_state_dict(state)
+        if self.compiled is not None:
+            self.compiled.prepare_optimizers()
+
     def std(self, step):
         """The exploration std at ``step``: the schedule's, unless a mechanism sets it."""
         if self.mechanism is not None:
@@ -95,23 +116,30 @@ class DrQV2Agent(Backbone):
 
     # --- acting ---
     @torch.no_grad()
-    def act(self, obs, step, eval_mode, proprio=None):
-        obs = torch.as_tensor(obs, device=self.device).unsqueeze(0)
+    def act(self, obs, step, eval_mode, proprio=None, batched=False):
+        """The action for one stacked observation, or with ``batched`` for a stack of them (one forward pass
+        for every environment)."""
+        obs = torch.as_tensor(obs, device=self.device)
+        obs = obs if batched else obs.unsqueeze(0)
         if proprio is not None:
-            proprio = torch.as_tensor(proprio, dtype=torch.float32, device=self.device).unsqueeze(0)
+            proprio = torch.as_tensor(proprio, dtype=torch.float32, device=self.device)
+            proprio = proprio if batched else proprio.unsqueeze(0)
         with self.autocast():
             dist = self.actor(self.encoder(obs), self.std(step), proprio)
             action = dist.mean if eval_mode else dist.sample(clip=None)
-        return action.float().cpu().numpy()[0]
+        action = action.float().cpu().numpy()
+        return action if batched else action[0]
 
     # --- learning ---
     def update(self, batch, step):
+        if self.compiled is not None:
+            return self.compiled.update(batch, step)
         mechanism = self.mechanism
         metrics = mechanism.before_update(self, step) if mechanism is not None else {}
         batch = batch.to(self.device)
         obs, next_obs = batch.obs, batch.next_obs
         if self.augment:
-            obs, next_obs = random_shift(obs), random_shift(next_obs)
+            obs, next_obs = self.shift(obs), self.shift(next_obs)
         batch.obs, batch.next_obs = obs, next_obs
         with self.autocast():
             h = self.encoder(obs)
@@ -137,9 +165,10 @@ class DrQV2Agent(Backbone):
         self.num_updates += 1
         return metrics
 
-    def critic_loss(self, z, action, reward, discount, next_h, step, proprio=None, next_proprio=None):
-        """The n-step double-Q loss on the trunk output z = trunk_Q(h) (shared with the objectives)."""
-        std = self.std(step)
+    def critic_loss(self, z, action, reward, discount, next_h, step, proprio=None, next_proprio=None, std=None):
+        """The n-step double-Q loss on the trunk output z = trunk_Q(h) (shared with the objectives);
+        ``std``: the exploration std if the caller has it (the compiled update passes a 0-d tensor)."""
+        std = self.std(step) if std is None else std
         with torch.no_grad():
             next_action = self.actor(next_h, std, next_proprio).sample(clip=self.stddev_clip)
             target_q1, target_q2 = self.critic_target(next_h, next_action, next_proprio)
@@ -156,17 +185,25 @@ class DrQV2Agent(Backbone):
 
     def update_actor(self, h, step, proprio=None, mean=None):
         """The actor step on sg(h); ``mean``: the actor's output on h if the update already computed it."""
-        with self.autocast():
-            std = self.std(step)
-            dist = self.actor(h, std, proprio) if mean is None else TruncatedNormal(mean, std)
-            action = dist.sample(clip=self.stddev_clip)
-            q1, q2 = self.critic(h, action, proprio)
-            loss = -torch.min(q1, q2).float().mean()
+        loss, dist, action = self.actor_loss(h, self.std(step), proprio, mean)
         self.actor_opt.zero_grad(set_to_none=True)
         # Only the actor's gradients: the critic's would be computed and thrown away (the next update's
         # zero_grad clears them), and h is detached, so the encoder sees nothing either way.
         loss.backward(inputs=[p for p in self.actor.parameters() if p.requires_grad])
         self.actor_opt.step()
+        return self.actor_metrics(loss, dist, action)
+
+    def actor_loss(self, h, std, proprio=None, mean=None):
+        """L_pi = -min_k Q_k(h, a), a = clamp(mu(h) + clip(std xi)); with the distribution and the action."""
+        with self.autocast():
+            dist = self.actor(h, std, proprio) if mean is None else TruncatedNormal(mean, std)
+            action = dist.sample(clip=self.stddev_clip)
+            q1, q2 = self.critic(h, action, proprio)
+            loss = -torch.min(q1, q2).float().mean()
+        return loss, dist, action
+
+    @staticmethod
+    def actor_metrics(loss, dist, action):
         return {"actor_loss": loss.detach(), "actor_logprob": dist.log_prob(action).sum(-1).float().mean().detach(),
                 "actor_ent": dist.entropy().sum(-1).float().mean().detach()}
 
@@ -175,3 +212,125 @@ class DrQV2Agent(Backbone):
         online = list(self.critic.parameters()) + list(self.critic.buffers())
         target = list(self.critic_target.parameters()) + list(self.critic_target.buffers())
         torch._foreach_lerp_(target, online, self.tau)
+
+
+class CompiledUpdate:
+    """``DrQV2Agent.update`` through ``torch.compile``, the same computation as the eager update (no mechanism).
+
+    Eager, around the compiled parts: moving the batch, DrQ's random shift of obs and next_obs (and, as a graph
+    break inside an objective's loss, the shift of the frames its latent model reads), the ``zero_grad`` calls
+    and the two ``backward`` calls, which run AOTAutograd's compiled backward graphs. Compiled:
+
+    * ``losses``: h = E(obs), z = trunk(h), sg E(next_obs) and the critic loss; then ``objective_losses``, one
+      compiled function per objective, on the same h and z (their sum with the critic loss is one eager add each);
+    * ``step_critic``: the encoder's, critic's and objectives' Adam steps, then the target EMA (it reads only the
+      critic, which the actor step leaves alone, so it may come before the actor update);
+    * ``actor_loss``: the actor loss and its metrics on sg h, the critic's parameters frozen for the call so the
+      compiled backward computes the actor's gradients only (the eager update gets the same with ``inputs=``);
+    * ``step_actor``: the actor's Adam step.
+
+    The exploration std enters as a 0-d tensor refilled in place every update, so its schedule recompiles
+    nothing. On CUDA with ``cuda_graphs`` the mode is ``reduce-overhead``: each update starts a new cudagraph-trees
+    step (``cudagraph_mark_step_begin``) and the metrics are cloned out of the graphs' memory, which the next
+    replay overwrites. Elsewhere the default mode.
+    """
+
+    def __init__(self, agent, cuda_graphs=True):
+        self.agent = agent
+        self.cuda_graphs = bool(cuda_graphs) and agent.device.type == "cuda"
+        mode = "reduce-overhead" if self.cuda_graphs else None
+        self.std = torch.zeros((), device=agent.device)
+        self.prepare_optimizers()
+        self.losses = torch.compile(self._losses, mode=mode)
+        # One compiled loss per objective, called from a Python loop here: an objective's own random shift (a graph
+        # break) inside a loop that Dynamo unrolls would make it give up on the whole loop.
+        # Compiled as they are (under the autocast they run in), so ``step`` reaches them only as an argument.
+        self.objective_losses = [torch.compile(objective.loss, mode=mode) for objective in agent.objectives]
+        self.step_critic = torch.compile(self._step_critic, mode=mode)
+        self.actor_loss = torch.compile(self._actor_loss, mode=mode)
+        self.step_actor = torch.compile(self._step_actor, mode=mode)
+
+    def prepare_optimizers(self):
+        """Create every Adam state now (the state Adam would create at its first step), with the step count of a
+        host-side Adam as a float64 tensor: eager Adam reads it with ``.item()`` and computes its bias corrections in
+        doubles, a compiled step in the count's dtype, and 1 - 0.999^t loses ~1e-5 of itself in fp32 for small t.
+        Called again after loading a checkpoint. Capturable Adams keep their fp32 device counts."""
+        for optimizer in self.agent.optimizers().values():
+            for group in optimizer.param_groups:
+                host = not (group["capturable"] or group["fused"])
+                for p in group["params"]:
+                    state = optimizer.state[p]
+                    if not state:
+                        zeros = torch.zeros((), dtype=torch.float64 if host else torch.float32,
+                                            device="cpu" if host else p.device)
+                        state.update(step=zeros, exp_avg=torch.zeros_like(p, memory_format=torch.preserve_format),
+                                     exp_avg_sq=torch.zeros_like(p, memory_format=torch.preserve_format))
+                        if group["amsgrad"]:
+                            state["max_exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+                    elif host:
+                        state["step"] = state["step"].to(torch.float64)
+
+    def update(self, batch, step):
+        agent = self.agent
+        if self.cuda_graphs:
+            torch.compiler.cudagraph_mark_step_begin()
+        batch = batch.to(agent.device)
+        if agent.augment:
+            batch.obs, batch.next_obs = agent.shift(batch.obs), agent.shift(batch.next_obs)
+        self.std.fill_(agent.std(step))
+
+        loss, h, z, metrics = self.losses(batch, self.std, step)
+        encoded = Encoded(h=h, trunk=z)
+        with agent.autocast():
+            for objective_loss in self.objective_losses:
+                extra, objective_metrics = objective_loss(agent, encoded, batch, step)
+                loss = loss + extra
+                metrics.update(objective_metrics)
+        optimizers = [agent.encoder_opt, agent.critic_opt] + ([agent.objective_opt] if agent.objective_opt else [])
+        for optimizer in optimizers:
+            optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.step_critic()
+
+        frozen = [p for p in agent.critic.parameters() if p.requires_grad]
+        for p in frozen:
+            p.requires_grad_(False)
+        try:
+            loss, actor_metrics = self.actor_loss(h.detach(), self.std, batch.proprio)
+        finally:
+            for p in frozen:
+                p.requires_grad_(True)
+        agent.actor_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.step_actor()
+        metrics.update(actor_metrics)
+        agent.num_updates += 1
+        if self.cuda_graphs:  # outputs of a CUDA graph live in its pool until the next replay
+            metrics = {key: value.clone() for key, value in metrics.items()}
+        return metrics
+
+    def _losses(self, batch, std, step):
+        agent = self.agent
+        with agent.autocast():
+            h = agent.encoder(batch.obs)
+            z = agent.critic.trunk(h)
+            with torch.no_grad():
+                next_h = agent.encoder(batch.next_obs)
+            loss, metrics = agent.critic_loss(z, batch.action, batch.reward, batch.discount, next_h, step,
+                                              batch.proprio, batch.next_proprio, std=std)
+        return loss, h, z, metrics
+
+    def _step_critic(self):
+        agent = self.agent
+        agent.encoder_opt.step()
+        agent.critic_opt.step()
+        if agent.objective_opt is not None:
+            agent.objective_opt.step()
+        agent.soft_update_target()
+
+    def _actor_loss(self, h, std, proprio):
+        loss, dist, action = self.agent.actor_loss(h, std, proprio)
+        return loss, self.agent.actor_metrics(loss, dist, action)
+
+    def _step_actor(self):
+        self.agent.actor_opt.step()

@@ -15,6 +15,10 @@ from srl.nets.init import weight_init
 
 LATENTS = ("trunk", "head", "encoder")
 
+# Left out of torch.compile (a graph break in a compiled update): DrQ's shift stays eager, as the brief of the
+# compiled update has it, and its CPU crop reads the shifts as Python ints, which Dynamo would specialise on.
+_shift = torch.compiler.disable(random_shift)
+
 
 class LatentSpace(nn.Module):
     def __init__(self, kind, repr_dim, feature_dim):
@@ -44,7 +48,7 @@ class LatentSpace(nn.Module):
     def encode(self, agent, obs, augment=True):
         """z of other observations through the current encoder, with gradient unless called under no_grad."""
         if agent.augment and augment:
-            obs = random_shift(obs)
+            obs = _shift(obs, gather=getattr(agent, "gather_crop", None))
         h = agent.encoder(obs)
         if self.kind == "trunk":
             h = agent.critic.trunk(h)

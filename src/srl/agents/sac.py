@@ -142,13 +142,14 @@ class SACAgent(Backbone):
 
     # --- acting ---
     @torch.no_grad()
-    def act(self, obs, step, eval_mode, proprio=None):
+    def act(self, obs, step, eval_mode, proprio=None, batched=False):
         if proprio is not None:
             raise ValueError("the SAC backbone fuses no proprioception: pass proprio=false")
-        obs = torch.as_tensor(obs, device=self.device).unsqueeze(0)
-        dist = self.actor(self.encoder(obs))
+        obs = torch.as_tensor(obs, device=self.device)
+        dist = self.actor(self.encoder(obs if batched else obs.unsqueeze(0)))
         action = dist.mode if eval_mode else dist.rsample()[0]
-        return action.float().cpu().numpy()[0]
+        action = action.float().cpu().numpy()
+        return action if batched else action[0]
 
     # --- learning ---
     def update(self, batch, step):
