@@ -19,8 +19,8 @@ from srl.config import load_config  # noqa: E402
 from srl.train.trainer import Trainer  # noqa: E402
 
 
-def seed_phase_rate(task, frames, num_envs, runs_dir, tag):
-    cfg = load_config([f"task={task}", f"num_envs={num_envs}", f"num_train_frames={frames}",
+def seed_phase_rate(task, frames, num_envs, runs_dir, tag, extra=()):
+    cfg = load_config([*extra, f"task={task}", f"num_envs={num_envs}", f"num_train_frames={frames}",
                        f"num_seed_frames={frames}", "num_eval_episodes=0", "save_checkpoint=false", "use_tb=false",
                        "device=cpu", f"runs_dir={runs_dir}", f"experiment=bench_{tag}"])
     run_dir = Trainer(cfg, quiet=True).run()
@@ -32,16 +32,20 @@ def main():
     parser.add_argument("--task", default="dmc/walker_walk")
     parser.add_argument("--frames", type=int, default=8000)
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--envs", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--extra", nargs="*", default=[], help="overrides for both, e.g. fast_render=true")
     args = parser.parse_args()
-    best = {1: 0.0, 2: 0.0}
+    best = dict.fromkeys(args.envs, 0.0)
     with tempfile.TemporaryDirectory() as runs_dir:
         for repeat in range(args.repeats):
-            for num_envs in (1, 2):
-                rate = seed_phase_rate(args.task, args.frames, num_envs, runs_dir, f"{num_envs}_{repeat}")
+            for num_envs in args.envs:
+                rate = seed_phase_rate(args.task, args.frames, num_envs, runs_dir, f"{num_envs}_{repeat}", args.extra)
                 best[num_envs] = max(best[num_envs], rate)
                 print(f"{args.task} seed phase, num_envs={num_envs}: {rate:,.0f} frames/hour", flush=True)
-    print(f"best: N=1 {best[1]:,.0f}, N=2 {best[2]:,.0f} frames/hour; N=2 / N=1 = {best[2] / best[1]:.2f} "
-          f"(target >= 1.6) on {os.cpu_count()} cores")
+    base = min(best)
+    ratios = ", ".join(f"N={n} {rate:,.0f} ({rate / best[base]:.2f}x)" for n, rate in best.items())
+    print(f"{' '.join(args.extra) or 'default rendering'}, best of {args.repeats}: {ratios} frames/hour, against "
+          f"N={base}, on {os.cpu_count()} cores (target on 2 cores: N=2 >= 1.6x)")
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
     bash benchmarks/gpu.sh                # on a machine with a CUDA GPU, as is (about 10 minutes on one H100)
     bash benchmarks/gpu.sh --small        # the same code on a CPU with a tiny budget (CI runs it this way)
 
+0. On CUDA: whether sampling and an update (eager, compiled) run without a host sync.
 1. The update of DrQ-v2 and of SRL at batch 256 on 9x84x84 frames (6-d actions, every stacked frame and the
    window on the device), eager and with ``compile=true`` (on CUDA: CUDA graphs, capturable fused Adam): the
    median ms over ``--repeats`` updates after ``--warmup``, and compiled / eager.
@@ -46,8 +47,15 @@ def random_batch(batch_size, device, window, obs_shape=(9, 84, 84), action_dim=6
                  window_mask=torch.ones(batch_size, window, device=device))
 
 
+def fresh_compiler():
+    """Forget earlier agents' compiled code: Dynamo keeps 8 entries per function, and every agent's optimisers
+    share ``Optimizer.step``'s, so a third compiled agent in one process would step its Adams eagerly."""
+    torch._dynamo.reset()
+
+
 def time_update(device, agent_name="drqv2", overrides=(), batch_size=256, repeats=20, warmup=5):
     """Median ms of one update (``overrides`` such as compile=true), the batch already on ``device``."""
+    fresh_compiler()
     torch.manual_seed(0)
     cfg = load_config([f"agent={agent_name}", f"device={device.type}", *overrides])
     agent = make_agent(cfg, (9, 84, 84), torch.uint8, 6, device)
@@ -65,7 +73,40 @@ def time_update(device, agent_name="drqv2", overrides=(), batch_size=256, repeat
     return sorted(times)[len(times) // 2] * 1e3
 
 
+def host_syncs(device, agent_name, overrides=(), batch_size=256):
+    """None if sampling from a device-resident buffer and one update run without a host sync (CUDA's sync debug
+    mode raises at the first one), else where the first sync happened."""
+    import traceback
+
+    from srl.data.replay import ReplayBuffer
+
+    fresh_compiler()
+    torch.manual_seed(0)
+    cfg = load_config([f"agent={agent_name}", f"device={device.type}", *overrides])
+    agent = make_agent(cfg, (9, 84, 84), torch.uint8, 6, device)
+    buffer = ReplayBuffer(4000, (3, 84, 84), torch.uint8, 6, device=device, sync_free=True)
+    frame = lambda: torch.randint(0, 256, (3, 84, 84), dtype=torch.uint8).numpy()  # noqa: E731
+    for _ in range(3):
+        buffer.add_first(frame())
+        for t in range(1, 500):
+            buffer.add(torch.rand(6).numpy() * 2 - 1, 0.0, frame(), False, t == 499)
+    for _ in range(3):  # warm up: the compile, the graphs' recording, the buffer's one check
+        agent.update(buffer.sample(batch_size, window=agent.window, window_obs=agent.window_obs), STEP)
+    torch.cuda.synchronize()
+    torch.cuda.set_sync_debug_mode("error")
+    try:
+        for _ in range(3):
+            agent.update(buffer.sample(batch_size, window=agent.window, window_obs=agent.window_obs), STEP)
+        return None
+    except RuntimeError:
+        frames = [f for f in traceback.extract_tb(sys.exc_info()[2]) if "/srl/" in f.filename]
+        return f"{frames[-1].filename.split('/srl/')[-1]}:{frames[-1].lineno}" if frames else "inside torch"
+    finally:
+        torch.cuda.set_sync_debug_mode("default")
+
+
 def frames_per_hour(device, num_envs, frames, seed_frames, extra=()):
+    fresh_compiler()
     with tempfile.TemporaryDirectory() as runs_dir:
         cfg = load_config(["agent=srl", "task=dmc/walker_walk", f"device={device.type}", "replay_device=same",
                            f"num_envs={num_envs}", f"num_train_frames={frames}", f"num_seed_frames={seed_frames}",
@@ -106,6 +147,16 @@ def main(argv=None):
         result["updates"][agent_name] = {"eager_ms": eager, "compiled_ms": compiled}
         print(f"update {agent_name:5s} batch {args.batch_size}: eager {eager:8.2f} ms  compiled {compiled:8.2f} ms  "
               f"compiled/eager {compiled / eager:.2f}", flush=True)
+    if device.type == "cuda":
+        for agent_name in ("drqv2", "srl"):
+            for mode in ("compile=false", "compile=true"):
+                try:
+                    where = host_syncs(device, agent_name, [mode], args.batch_size)
+                except Exception as error:  # noqa: BLE001 - a failed check is reported, the benchmark goes on
+                    where = f"(the check failed: {type(error).__name__}: {error})"
+                result.setdefault("host_syncs", {})[f"{agent_name} {mode}"] = where
+                print(f"sample + update {agent_name} {mode}: " + ("no host sync" if where is None
+                                                                  else f"a host sync at {where}"), flush=True)
     for num_envs in args.envs:
         run = frames_per_hour(device, num_envs, args.frames, args.seed_frames, ["compile=true", *run_extra])
         result["runs"].append(run)

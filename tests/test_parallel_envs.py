@@ -74,3 +74,23 @@ def test_num_envs_refuses_in_process_environments_with_one_sentence():
         load_config(["num_envs=2", "env_processes=false"])
     with pytest.raises(UserError, match="at least 1"):
         load_config(["num_envs=0"])
+
+
+def test_speed_sums_the_rounds_after_the_seed_phase_by_hand(tmp_path):
+    from srl.analysis.speed import speed
+
+    columns = "frame,episode_length,frames_per_hour,time_env,time_render,time_act,time_update"
+    lines = [columns,
+             # round 1 (two envs, frames 0..200): begins in the seed phase, left out
+             "100,100,36000,1.0,0.5,0.1,0.0", "200,100,36000,1.0,0.5,0.1,0.0",
+             # round 2 (frames 200..400): 200 frames at 72000/h = 10 s
+             "300,100,72000,4.0,2.0,1.0,4.5", "400,100,72000,4.0,2.0,1.0,4.5",
+             # round 3 (frames 400..600): 200 frames at 36000/h = 20 s
+             "500,100,36000,8.0,4.0,2.0,9.0", "600,100,36000,8.0,4.0,2.0,9.0"]
+    path = tmp_path / "train.csv"
+    path.write_text("\n".join(lines) + "\n")
+    measured = speed(path, after_frame=150)
+    assert measured["frames"] == 400 and measured["seconds"] == 30.0
+    assert measured["frames_per_hour"] == 400 / 30 * 3600
+    assert (measured["env_s"], measured["render_s"], measured["act_s"], measured["update_s"]) == (12, 6, 3, 13.5)
+    assert speed(path)["frames"] == 600

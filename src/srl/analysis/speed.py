@@ -11,16 +11,19 @@ PARTS = ("env", "render", "act", "update")
 
 
 def speed(train_csv, after_frame=0):
-    """{"frames", "seconds", "frames_per_hour", "env_s", "render_s", "act_s", "update_s"} over the rounds whose
-    episodes end past ``after_frame`` (the seed phase's frames, to time the learning phase only)."""
+    """{"frames", "seconds", "frames_per_hour", "env_s", "render_s", "act_s", "update_s"} over the rounds that
+    start at or after ``after_frame`` (the seed phase's frames, to time the learning phase alone)."""
     with open(train_csv, newline="") as f:
-        table = [row for row in csv.DictReader(f) if int(row["frame"]) > after_frame]
+        table = list(csv.DictReader(f))
     rounds = {}
     for row in table:
         key = (row["frames_per_hour"], *(row[f"time_{part}"] for part in PARTS))
-        rounds.setdefault(key, []).append(int(row["episode_length"]))
+        rounds.setdefault(key, []).append((int(row["frame"]), int(row["episode_length"])))
     frames, seconds, parts = 0, 0.0, dict.fromkeys(PARTS, 0.0)
-    for (rate, *times), lengths in rounds.items():
+    for (rate, *times), episodes in rounds.items():
+        lengths = [length for _, length in episodes]
+        if max(frame for frame, _ in episodes) - sum(lengths) < after_frame:  # the round began before it
+            continue
         frames += sum(lengths)
         seconds += sum(lengths) / float(rate) * 3600
         for part, value in zip(PARTS, times):
