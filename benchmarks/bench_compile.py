@@ -17,25 +17,12 @@ import time
 import torch
 
 from srl.agents import make_agent
+from bench_objectives import make_batch  # beside this file
 from srl.config import load_config
-from srl.data.replay import Batch
 
 OBS_SHAPE = (9, 84, 84)
 ACTION_DIM = 6
 STEP = 10_000  # inside the default stddev schedule: the std differs at every update
-
-
-def make_batch(batch_size, window, generator):
-    def frames(*lead):
-        return torch.randint(0, 256, (*lead, *OBS_SHAPE), dtype=torch.uint8, generator=generator)
-
-    return Batch(obs=frames(batch_size), action=torch.rand(batch_size, ACTION_DIM, generator=generator) * 2 - 1,
-                 reward=torch.rand(batch_size, 1, generator=generator),
-                 discount=torch.full((batch_size, 1), 0.99 ** 3), next_obs=frames(batch_size),
-                 window_obs=frames(batch_size, 1),
-                 window_action=torch.rand(batch_size, window, ACTION_DIM, generator=generator) * 2 - 1,
-                 window_reward=torch.rand(batch_size, window, generator=generator),
-                 window_mask=torch.ones(batch_size, window))
 
 
 def make(name, compile, batch_size, device, extra):

@@ -21,9 +21,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import torch  # noqa: E402
 
-from srl.agents import make_agent  # noqa: E402
+from gpu import time_update  # noqa: E402 - benchmarks/gpu.py, beside this file
 from srl.config import load_config  # noqa: E402
-from srl.data.replay import Batch, ReplayBuffer  # noqa: E402
+from srl.data.replay import ReplayBuffer  # noqa: E402
 from srl.train.trainer import Trainer  # noqa: E402
 
 
@@ -46,32 +46,6 @@ def check_replay(device):
     print(f"replay on {device}: 256 samples match their episodes")
 
 
-def time_update(device, precision, repeats=10, agent_name="drqv2"):
-    torch.manual_seed(0)
-    cfg = load_config([f"agent={agent_name}", f"precision={precision}"])
-    agent = make_agent(cfg, (9, 84, 84), torch.uint8, 6, device)
-    frames = lambda *lead: torch.randint(0, 256, (*lead, 9, 84, 84), dtype=torch.uint8, device=device)  # noqa: E731
-    window = max(agent.window, 1)
-    batch = Batch(obs=frames(256), action=torch.rand(256, 6, device=device) * 2 - 1,
-                  reward=torch.rand(256, 1, device=device), discount=torch.full((256, 1), 0.97, device=device),
-                  next_obs=frames(256), window_obs=frames(256, 1),
-                  window_action=torch.rand(256, window, 6, device=device) * 2 - 1,
-                  window_reward=torch.rand(256, window, device=device), window_mask=torch.ones(256, window,
-                                                                                             device=device))
-    step = 10**6 + 2  # past every schedule, and not one of DrM's perturbation steps
-    agent.update(batch, step)
-    best = float("inf")
-    for _ in range(repeats):
-        if device.type == "cuda":
-            torch.cuda.synchronize()
-        started = time.perf_counter()
-        agent.update(batch, step)
-        if device.type == "cuda":
-            torch.cuda.synchronize()
-        best = min(best, time.perf_counter() - started)
-    return best * 1e3
-
-
 def main():
     if not torch.cuda.is_available():
         print("gpu_check: torch sees no CUDA device; run this on a machine with a GPU")
@@ -80,11 +54,12 @@ def main():
     print(torch.cuda.get_device_name(0), torch.__version__)
     check_replay(gpu)
     for precision in ("fp32", "bf16"):
-        on_gpu, on_cpu = time_update(gpu, precision), time_update(torch.device("cpu"), precision, repeats=2)
+        on_gpu = time_update(gpu, "drqv2", [f"precision={precision}"], repeats=10)
+        on_cpu = time_update(torch.device("cpu"), "drqv2", [f"precision={precision}"], repeats=2, warmup=1)
         print(f"update {precision}: {on_gpu:.1f} ms on cuda, {on_cpu:.0f} ms on cpu, cpu/gpu = {on_cpu / on_gpu:.1f}")
         targets = {"srl": " (target <= 1.15)", "drm": " (target <= 1.1)"}
         for name in ("srl", "dbc", "drm", "kemertas"):
-            objective = time_update(gpu, precision, agent_name=name)
+            objective = time_update(gpu, name, [f"precision={precision}"], repeats=10)
             print(f"  {name} update {precision}: {objective:.1f} ms on cuda, {objective / on_gpu:.2f} of drqv2"
                   + targets.get(name, ""))
     pixel_run = ["task=dmc/cartpole_balance", "num_train_frames=4000", "num_seed_frames=1000", "fast_render=true"]
