@@ -84,18 +84,24 @@ def host_syncs(device, agent_name, overrides=(), batch_size=256):
     torch.manual_seed(0)
     cfg = load_config([f"agent={agent_name}", f"device={device.type}", *overrides])
     agent = make_agent(cfg, (9, 84, 84), torch.uint8, 6, device)
-    buffer = ReplayBuffer(4000, (3, 84, 84), torch.uint8, 6, device=device, sync_free=True)
+    lanes = 8  # as with num_envs=8: the multi-lane draw
+    buffer = ReplayBuffer(8000, (3, 84, 84), torch.uint8, 6, device=device, sync_free=True, num_lanes=lanes)
     frame = lambda: torch.randint(0, 256, (3, 84, 84), dtype=torch.uint8).numpy()  # noqa: E731
-    for _ in range(3):
-        buffer.add_first(frame())
-        for t in range(1, 500):
-            buffer.add(torch.rand(6).numpy() * 2 - 1, 0.0, frame(), False, t == 499)
-    for _ in range(3):  # warm up: the compile, the graphs' recording, the buffer's one check
+    action = lambda: (torch.rand(6) * 2 - 1).numpy()  # noqa: E731
+    for lane in range(lanes):
+        for _ in range(2):
+            buffer.add_first(frame(), lane=lane)
+            for t in range(1, 200):
+                buffer.add(action(), 0.0, frame(), False, t == 199, lane=lane)
+        buffer.add_first(frame(), lane=lane)  # an open episode, written to below
+    for _ in range(10):  # warm up: the compile, the graphs' recording, the buffer's one check
         agent.update(buffer.sample(batch_size, window=agent.window, window_obs=agent.window_obs), STEP)
     torch.cuda.synchronize()
     torch.cuda.set_sync_debug_mode("error")
     try:
         for _ in range(3):
+            for lane in range(lanes):
+                buffer.add(action(), 0.0, frame(), False, False, lane=lane)
             agent.update(buffer.sample(batch_size, window=agent.window, window_obs=agent.window_obs), STEP)
         return None
     except RuntimeError:
@@ -115,7 +121,8 @@ def frames_per_hour(device, num_envs, frames, seed_frames, extra=()):
         started = time.perf_counter()
         run_dir = Trainer(cfg, quiet=True).run()
         wall = time.perf_counter() - started
-        measured = speed(run_dir / "train.csv", after_frame=seed_frames)
+        # The first learning round holds the first update, and so the compilation: left out for every N.
+        measured = speed(run_dir / "train.csv", after_frame=seed_frames, skip=1)
     return {"num_envs": num_envs, "wall_s": wall, **measured}
 
 
@@ -129,48 +136,73 @@ def main(argv=None):
     parser.add_argument("--seed-frames", type=int)
     parser.add_argument("--envs", type=int, nargs="+")
     parser.add_argument("--out", default="gpu_benchmark.json")
+    parser.add_argument("--only", nargs="+", default=["updates", "syncs", "runs"], choices=["updates", "syncs", "runs"],
+                        help="the stages to run (each can be run alone, within a time limit)")
     args = parser.parse_args(argv)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    small = dict(batch_size=16, repeats=3, warmup=2, frames=1600, seed_frames=400, envs=[1, 2])
+    small = dict(batch_size=16, repeats=3, warmup=2, frames=2400, seed_frames=400, envs=[1, 2])
     full = dict(batch_size=256, repeats=50, warmup=10, frames=44_000, seed_frames=4000, envs=[1, 8])
     for key, value in (small if args.small else full).items():
         if getattr(args, key) is None:
             setattr(args, key, value)
     # The small run keeps the code paths and shrinks what costs: episodes, networks, frames.
     run_extra = ["max_episode_frames=400", "hidden_dim=64", "batch_size=16"] if args.small else []
+    run_extra.append("device_pipeline=true")  # the GPU data path, on a CPU too (replay_device=same below)
     name = torch.cuda.get_device_name(0) if device.type == "cuda" else platform.processor() or "cpu"
     print(f"device: {name}; torch {torch.__version__}; {os.cpu_count()} CPU cores", flush=True)
-    result = {"device": name, "torch": torch.__version__, "cpu_cores": os.cpu_count(), "updates": {}, "runs": []}
-    for agent_name in ("drqv2", "srl"):
+    result = {"device": name, "torch": torch.__version__, "cpu_cores": os.cpu_count(), "updates": {},
+              "host_syncs": {}, "runs": [], "failures": []}
+
+    def save():  # after every figure: a stage that fails or a time limit loses nothing measured before
+        with open(args.out, "w") as f:
+            json.dump(result, f, indent=2)
+
+    def stage(what, measure):
+        try:
+            measure()
+        except Exception as error:  # noqa: BLE001 - reported, and the next figure is still measured
+            result["failures"].append(f"{what}: {type(error).__name__}: {error}")
+            print(f"{what}: FAILED ({type(error).__name__}: {error})", flush=True)
+        save()
+
+    def updates(agent_name):
         eager = time_update(device, agent_name, ["compile=false"], args.batch_size, args.repeats, args.warmup)
+        result["updates"][agent_name] = {"eager_ms": eager}
         compiled = time_update(device, agent_name, ["compile=true"], args.batch_size, args.repeats, args.warmup)
-        result["updates"][agent_name] = {"eager_ms": eager, "compiled_ms": compiled}
+        result["updates"][agent_name]["compiled_ms"] = compiled
         print(f"update {agent_name:5s} batch {args.batch_size}: eager {eager:8.2f} ms  compiled {compiled:8.2f} ms  "
               f"compiled/eager {compiled / eager:.2f}", flush=True)
-    if device.type == "cuda":
+
+    def syncs(agent_name, mode):
+        where = host_syncs(device, agent_name, [mode], args.batch_size)
+        result["host_syncs"][f"{agent_name} {mode}"] = where
+        print(f"sample + update {agent_name} {mode}: " + ("no host sync" if where is None
+                                                          else f"a host sync at {where}"), flush=True)
+
+    def run(num_envs):
+        measured = frames_per_hour(device, num_envs, args.frames, args.seed_frames, ["compile=true", *run_extra])
+        result["runs"].append(measured)
+        print(f"srl walker_walk num_envs={num_envs}: {measured['frames_per_hour']:,.0f} frames/hour over "
+              f"{measured['frames']} learning frames (env {measured['env_s']:.1f} s, of which render "
+              f"{measured['render_s']:.1f} s; act {measured['act_s']:.1f} s; update {measured['update_s']:.1f} s)",
+              flush=True)
+
+    if "updates" in args.only:
+        for agent_name in ("drqv2", "srl"):
+            stage(f"update {agent_name}", lambda: updates(agent_name))
+    if "syncs" in args.only and device.type == "cuda":
         for agent_name in ("drqv2", "srl"):
             for mode in ("compile=false", "compile=true"):
-                try:
-                    where = host_syncs(device, agent_name, [mode], args.batch_size)
-                except Exception as error:  # noqa: BLE001 - a failed check is reported, the benchmark goes on
-                    where = f"(the check failed: {type(error).__name__}: {error})"
-                result.setdefault("host_syncs", {})[f"{agent_name} {mode}"] = where
-                print(f"sample + update {agent_name} {mode}: " + ("no host sync" if where is None
-                                                                  else f"a host sync at {where}"), flush=True)
-    for num_envs in args.envs:
-        run = frames_per_hour(device, num_envs, args.frames, args.seed_frames, ["compile=true", *run_extra])
-        result["runs"].append(run)
-        print(f"srl walker_walk num_envs={num_envs}: {run['frames_per_hour']:,.0f} frames/hour over "
-              f"{run['frames']} learning frames (env {run['env_s']:.1f} s, of which render {run['render_s']:.1f} s; "
-              f"act {run['act_s']:.1f} s; update {run['update_s']:.1f} s)", flush=True)
-    if device.type == "cuda":
-        srl_ms = result["updates"]["srl"]["compiled_ms"]
-        best = max(run["frames_per_hour"] for run in result["runs"])
+                stage(f"host syncs {agent_name} {mode}", lambda: syncs(agent_name, mode))
+    if "runs" in args.only:
+        for num_envs in args.envs:
+            stage(f"run num_envs={num_envs}", lambda: run(num_envs))
+    if device.type == "cuda" and result["runs"] and "srl" in result["updates"]:
+        srl_ms = result["updates"]["srl"].get("compiled_ms", float("nan"))
+        best = max(measured["frames_per_hour"] for measured in result["runs"])
         print(f"targets: compiled SRL update {srl_ms:.2f} ms (< 3), best {best:,.0f} frames/hour (>= 1,000,000)")
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=2)
-    print(f"wrote {args.out}")
-    return 0
+    print(f"wrote {args.out}" + (f"; {len(result['failures'])} stage(s) failed" if result["failures"] else ""))
+    return 1 if result["failures"] else 0
 
 
 if __name__ == "__main__":

@@ -171,7 +171,7 @@ def test_drm_trains_a_few_hundred_frames_from_pixels_and_restores(tiny):
     trainer._restore(state)
     assert isinstance(trainer.agent.mechanism, DrMMechanism)
     assert float(trainer.agent.mechanism.beta) == float(state["agent"]["mechanism"]["beta"])
-    trainer.train_env.close()
+    trainer.train_envs.close()
     trainer.eval_env.close()
 
 

@@ -317,7 +317,7 @@ def test_the_trainer_evaluates_on_the_dense_task(tmp_path):
     trainer = Trainer(load_config(["task=gym/continuous_cartpole", "batch_size=8", "hidden_dim=32",
                                    "feature_dim=16", "replay_buffer_size=2000", f"runs_dir={tmp_path}"]), quiet=True)
     trainer._build()
-    assert trainer.train_env.sparsity == 0.01 and trainer.eval_env.sparsity == 1.0
+    assert trainer.train_envs.envs[0].sparsity == 0.01 and trainer.eval_env.sparsity == 1.0
 
 
 # --- whole runs through the trainer ---
@@ -356,4 +356,4 @@ def test_a_short_training_run(task, agent, tmp_path, one_thread):
     if agent == "srl":
         assert any(r.get("srl_loss") for r in train)
     state = checkpoint.load(run_dir / "checkpoint.pt")
-    assert set(state["train_env_rng"]) == {"task", "noise"} and state["counters"]["step"] == 400
+    assert set(state["train_env_rng"][0]) == {"task", "noise"} and state["counters"]["step"] == 400

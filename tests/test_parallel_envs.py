@@ -37,8 +37,8 @@ def test_four_environments_keep_the_update_to_data_ratio(tiny):
     for run_dir, n in ((one, 1), (four, 4)):
         train = rows(run_dir / "train.csv")
         assert int(train[-1]["step"]) == steps and int(train[-1]["update"]) == expected
-        # After every round (an episode on each env): one update per 2 agent steps past the seed phase.
-        for row in train[n - 1::n]:
+        # At every episode's end: one update per 2 agent steps past the seed phase, up to its last step.
+        for row in train:
             assert int(row["update"]) == len([s for s in range(seed_steps, int(row["step"])) if s % 2 == 0])
     train = rows(four / "train.csv")
     assert len(train) == len(rows(one / "train.csv")) == 8  # 400 agent steps in episodes of 50
@@ -94,3 +94,12 @@ def test_speed_sums_the_rounds_after_the_seed_phase_by_hand(tmp_path):
     assert measured["frames_per_hour"] == 400 / 30 * 3600
     assert (measured["env_s"], measured["render_s"], measured["act_s"], measured["update_s"]) == (12, 6, 3, 13.5)
     assert speed(path)["frames"] == 600
+
+
+def test_a_budget_ending_mid_round_stops_there_with_a_final_evaluation_and_checkpoint(tiny):
+    # 150 agent steps with two envs of 50-step episodes: one round, then 25 steps into the second.
+    run_dir = Trainer(load_config(tiny + ["num_envs=2", "num_train_frames=300"]), quiet=True).run()
+    state = checkpoint.load(run_dir / "checkpoint.pt")
+    assert state["counters"]["step"] == 150 and state["buffer"]["lane_written"] == [51 + 26, 51 + 26]
+    assert [int(r["frame"]) for r in rows(run_dir / "eval.csv")] == [0, 200, 300]
+    assert len(rows(run_dir / "train.csv")) == 2

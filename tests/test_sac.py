@@ -134,7 +134,7 @@ def test_srl_on_sac_trains_on_a_gym_task_and_resumes_its_temperature(tmp_path):
 
     restored._restore(checkpoint.load(run_dir / "checkpoint.pt"))
     assert restored.agent.alpha.item() == pytest.approx(trainer.agent.alpha.item())
-    restored.train_env.close()
+    restored.train_envs.close()
     restored.eval_env.close()
 
 

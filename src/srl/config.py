@@ -281,6 +281,10 @@ def validate(cfg):
     if cfg.replay_buffer_size <= lookahead + cfg.frame_stack:
         raise UserError(f"replay_buffer_size={cfg.replay_buffer_size} cannot hold one sample: make it larger "
                         f"than max(nstep, srl.T) + frame_stack ({lookahead + cfg.frame_stack})")
+    if cfg.replay_buffer_size // cfg.num_envs <= lookahead + cfg.frame_stack:
+        raise UserError(f"replay_buffer_size={cfg.replay_buffer_size} leaves {cfg.replay_buffer_size // cfg.num_envs} "
+                        f"entries to each of num_envs={cfg.num_envs} environments, too few for one sample: raise it "
+                        "or lower num_envs")
     if cfg.batch_size > cfg.replay_buffer_size:
         raise UserError(f"batch_size={cfg.batch_size} exceeds replay_buffer_size={cfg.replay_buffer_size}")
     if "/" in cfg.experiment or cfg.experiment in ("", ".", ".."):

@@ -10,11 +10,13 @@ import csv
 PARTS = ("env", "render", "act", "update")
 
 
-def speed(train_csv, after_frame=0):
+def speed(train_csv, after_frame=0, skip=0):
     """{"frames", "seconds", "frames_per_hour", "env_s", "render_s", "act_s", "update_s"} over the rounds that
-    start at or after ``after_frame`` (the seed phase's frames, to time the learning phase alone)."""
+    start at or after ``after_frame`` (the seed phase's frames, to time the learning phase alone), less the first
+    ``skip`` of those (the one whose first update compiles, say). Rows written before these columns existed (a run
+    resumed across versions) are left out."""
     with open(train_csv, newline="") as f:
-        table = list(csv.DictReader(f))
+        table = [row for row in csv.DictReader(f) if row.get("frames_per_hour")]
     rounds = {}
     for row in table:
         key = (row["frames_per_hour"], *(row[f"time_{part}"] for part in PARTS))
@@ -23,6 +25,9 @@ def speed(train_csv, after_frame=0):
     for (rate, *times), episodes in rounds.items():
         lengths = [length for _, length in episodes]
         if max(frame for frame, _ in episodes) - sum(lengths) < after_frame:  # the round began before it
+            continue
+        if skip > 0:
+            skip -= 1
             continue
         frames += sum(lengths)
         seconds += sum(lengths) / float(rate) * 3600

@@ -35,7 +35,15 @@ class EnvGroup:
         if all(isinstance(env, ProcessEnv) for env in envs):
             for env, arg in zip(envs, args):
                 env.send(method, *arg)
-            return [env.receive() for env in envs]
+            answers, failure = [], None
+            for env in envs:  # every answer read, even after a failure: none is left for the next call to misread
+                try:
+                    answers.append(env.receive())
+                except Exception as error:  # noqa: BLE001 - the first one is raised below
+                    failure = failure or error
+            if failure is not None:
+                raise failure
+            return answers
         return [getattr(env, method)(*arg) for env, arg in zip(envs, args)]
 
     def reset(self, indices):

@@ -77,13 +77,18 @@ class TruncatedNormal:
         clamped = action.clamp(-1.0 + self._EDGE, 1.0 - self._EDGE)
         return action - action.detach() + clamped.detach()
 
+    # No host sync on a GPU: a float std becomes a tensor by a fill on the device (not a copy from the host), and
+    # validate_args=False (the argument checks read a device tensor on the host).
+    def _normal(self):
+        std = self.std if torch.is_tensor(self.std) else self.mean.new_full((), self.std)
+        return torch.distributions.Normal(self.mean, std.to(self.mean.dtype).expand_as(self.mean),
+                                          validate_args=False)
+
     def log_prob(self, value):
-        std = torch.as_tensor(self.std, dtype=self.mean.dtype, device=self.mean.device)
-        return torch.distributions.Normal(self.mean, std).log_prob(value)
+        return self._normal().log_prob(value)
 
     def entropy(self):
-        std = torch.as_tensor(self.std, dtype=self.mean.dtype, device=self.mean.device)
-        return torch.distributions.Normal(self.mean, std.expand_as(self.mean)).entropy()
+        return self._normal().entropy()
 
 
 class Actor(nn.Module):

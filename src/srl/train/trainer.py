@@ -29,7 +29,8 @@ from srl.train.runinfo import write_run_info
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes start from other initial states than training ones
 # Keys that may change between a run and its resumption without making it another run.
 RESUMABLE_KEYS = {"num_train_frames", "device", "replay_device", "save_video", "use_tb", "save_checkpoint",
-                  "checkpoint_every_frames", "runs_dir", "num_eval_episodes", "eval_every_frames"}
+                  "checkpoint_every_frames", "runs_dir", "num_eval_episodes", "eval_every_frames",
+                  "compile", "cuda_graphs", "capturable", "device_pipeline", "env_processes"}
 AGENT_SECTIONS = {"srl", "dbc", "drm", "kemertas"}  # config sections read by one agent only
 
 
@@ -105,6 +106,15 @@ class Trainer:
                 env.close()
             raise
         self.train_envs = EnvGroup(envs)
+        try:
+            self._build_learner()
+        except BaseException:
+            self.train_envs.close()
+            self.eval_env.close()
+            raise
+
+    def _build_learner(self):
+        cfg = self.cfg
         space = self.train_envs.observation_space
         obs_dtype = torch.uint8 if space.dtype == np.uint8 else torch.float32
         obs_shape = (space.shape[0] * cfg.frame_stack, *space.shape[1:])
@@ -132,9 +142,16 @@ class Trainer:
     # --- the loop ---
     def run(self):
         """Train (or resume) until ``num_train_frames``; return the run directory."""
-        cfg = self.cfg
         self._check_run_dir()
         self._build()  # environments first: a missing suite or GL backend fails before any file is written
+        try:
+            return self._run()
+        finally:  # whatever stops the run, no environment worker outlives it
+            self.train_envs.close()
+            self.eval_env.close()
+
+    def _run(self):
+        cfg = self.cfg
         self.run_dir.mkdir(parents=True, exist_ok=True)
         OmegaConf.save(self.cfg, self.run_dir / "config.yaml")
         state = checkpoint.load(self.checkpoint_path) if self.checkpoint_path.exists() else None
@@ -177,8 +194,6 @@ class Trainer:
         finally:
             self._bar.close()
             self.logger.close()
-            self.train_envs.close()
-            self.eval_env.close()
         return self.run_dir
 
     def _train_round(self, train_steps, seed_steps):
@@ -216,6 +231,7 @@ class Trainer:
                     actions[k] = policy[k]
             clock["act"] += time.perf_counter() - tick
             tick = time.perf_counter()
+            updates_by = []  # updates made once step self.step + k had its own
             for k in range(len(running)):  # the updates of every step this iteration makes, in step order
                 for _ in range(agent.updates_at(self.step + k, seed_steps, cfg.update_every_steps)):
                     batch = buffer.sample(cfg.batch_size, window=agent.window, window_obs=agent.window_obs)
@@ -223,6 +239,7 @@ class Trainer:
                     for key, value in metrics.items():
                         sums[key] = sums[key] + value if key in sums else value
                         counts[key] = counts.get(key, 0) + 1
+                updates_by.append(agent.num_updates)
             clock["update"] += time.perf_counter() - tick
             tick = time.perf_counter()
             results = envs.step(running, actions)
@@ -242,7 +259,7 @@ class Trainer:
                 episode["steps"] += 1
                 if terminated or truncated:
                     finished.append(dict(episode, frame=self.frame + (k + 1) * self.action_repeat,
-                                         step=self.step + k + 1, update=agent.num_updates,
+                                         step=self.step + k + 1, update=updates_by[k],
                                          elapsed=time.perf_counter() - episode["started"]))
                 else:
                     still_running.append(lane)
