@@ -171,6 +171,7 @@ class Trainer:
         train_steps = cfg.num_train_frames // self.action_repeat
         seed_steps = cfg.num_seed_frames // self.action_repeat
         self._start = time.perf_counter()
+        self._postfix = {}  # the latest training and evaluation figures, shown together
         self._bar = tqdm(total=cfg.num_train_frames, initial=self.frame, unit="frame", dynamic_ncols=True,
                          disable=self.quiet, mininterval=1.0)
         finished_before = state is not None and self.step >= train_steps and self.last_eval_frame == self.frame
@@ -285,9 +286,9 @@ class Trainer:
             self.logger.log("train", row)
         if finished:
             last = finished[-1]
-            self._bar.set_postfix(fps=f"{frames / max(elapsed, 1e-9):.0f}",
-                                  fph=f"{timing['frames_per_hour'] / 1e6:.2f}M", R=f"{last['reward']:.1f}",
-                                  refresh=False)
+            self._postfix.update(fps=f"{frames / max(elapsed, 1e-9):.0f}",
+                                 fph=f"{timing['frames_per_hour'] / 1e6:.2f}M", R=f"{last['reward']:.1f}")
+            self._bar.set_postfix(self._postfix, refresh=False)
         bad = [key for key, value in averaged.items() if not math.isfinite(value)]
         if bad:
             self._stop_non_finite(bad[0], averaged[bad[0]])
@@ -338,7 +339,8 @@ class Trainer:
                    **{f"{key}_rate": float(np.mean(values)) for key, values in successes.items()},
                    "fps": sum(lengths) / max(time.perf_counter() - started, 1e-9), "total_time": self._total_time()}
             self.logger.log("eval", row)
-            self._bar.set_postfix(eval_R=f"{row['episode_reward']:.1f}", refresh=False)
+            self._postfix["eval_R"] = f"{row['episode_reward']:.1f}"
+            self._bar.set_postfix(self._postfix, refresh=False)
         if frames:
             self._save_video(frames)
         self.last_eval_frame = self.frame
