@@ -1,27 +1,42 @@
-"""The prepared GPU benchmark: update times eager and compiled, and SRL's frames per hour with 1 and 8 envs.
+"""The GPU benchmark: its stages, each adding its figures to one JSON file as soon as they exist, and their plan.
 
-    bash benchmarks/gpu.sh                # on a machine with a CUDA GPU, as is (about 10 minutes on one H100)
-    bash benchmarks/gpu.sh --small        # the same code on a CPU with a tiny budget (CI runs it this way)
+    python benchmarks/gpu.py --out result.json all [--budget 390] [--only "fph srl 8" ...]   # what run.sh runs
+    python benchmarks/gpu.py --out result.json --small all      # the same on a CPU, tiny budgets (run.sh --cpu-dry)
+    python benchmarks/gpu.py --out result.json updates srl      # one stage
+    python benchmarks/gpu.py --out result.json summary          # every figure, against the targets
 
-0. On CUDA: whether sampling and an update (eager, compiled) run without a host sync.
-1. The update of DrQ-v2 and of SRL at batch 256 on 9x84x84 frames (6-d actions, every stacked frame and the
-   window on the device), eager and with ``compile=true`` (on CUDA: CUDA graphs, capturable fused Adam): the
-   median ms over ``--repeats`` updates after ``--warmup``, and compiled / eager.
-2. SRL on dmc/walker_walk from pixels with the GPU data path (``replay_device=same``, compiled update): the
-   frames per hour of the learning phase (the seed phase excluded), with ``num_envs`` = each of ``--envs``, and
-   where the time went (env steps and their rendering, acting, updating), read from the runs' train.csv.
+``all`` runs the stages of ``PLAN``, most important first, each in a process (and process group) of its own,
+killed with its environment workers at its time box; a stage that fails or hangs costs its box and is reported,
+and the rest still run. ``benchmarks/device/run.sh`` installs the device kit and calls it. The stages:
 
-Everything is printed as one table and written as JSON to ``--out`` (default ``gpu_benchmark.json``). Targets
-on one H100: the compiled SRL update under 3 ms, and 1 million frames per hour or more.
+- ``updates AGENT``: one update of DrQ-v2 or SRL at batch 256 on 9x84x84 frames (6-d actions, SRL's window),
+  the batch already on the device: the median ms over 50 updates after 10, eager and then with
+  ``compile=true`` (on CUDA: CUDA graphs, capturable Adam), and compiled / eager.
+- ``syncs AGENT``: on CUDA, whether sampling from an 8-lane device-resident replay buffer (new frames written
+  in between) and one update, eager and compiled, run without a host sync (CUDA's sync debug mode raises at
+  the first one). On a CPU the same code runs and nothing is checked.
+- ``fph AGENT N``: AGENT on dmc/walker_walk from pixels with N environments, the GPU data path
+  (``replay_device=same``) and the compiled update (the eager one if a compile failed earlier); frames per
+  hour of the learning phase from the run's train.csv, the seed phase and the round holding the first update
+  (the compilation) left out, with where the time went.
+- ``summary``: every figure, against the targets on one H100 (compiled SRL update under 3 ms; SRL at >= 1M
+  frames/hour; our DrQ-v2 at >= 4x the original's published 218k frames/hour).
+
+``--small`` keeps the code paths and shrinks what costs (batch 16, hidden 64, 200-frame episodes, N = 2 for
+N = 8), so that the CPU walk goes through every stage in minutes.
 """
 
 import argparse
 import json
 import os
 import platform
+import signal
+import subprocess
 import sys
 import tempfile
 import time
+import traceback
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -31,9 +46,11 @@ from srl.agents import make_agent  # noqa: E402
 from srl.analysis.speed import speed  # noqa: E402
 from srl.config import load_config  # noqa: E402
 from srl.data.replay import Batch  # noqa: E402
-from srl.train.trainer import Trainer  # noqa: E402
 
 STEP = 10**6 + 2  # past every schedule, and not one of DrM's perturbation steps
+ORIGINAL_DRQV2_FRAMES_PER_HOUR = 218_000  # the DrQ-v2 paper's figure for its own code on one GPU
+# The small budget keeps every code path and shrinks what costs: networks, batches, episodes.
+SMALL_RUN = ["hidden_dim=64", "batch_size=16"]
 
 
 def random_batch(batch_size, device, window, obs_shape=(9, 84, 84), action_dim=6):
@@ -75,9 +92,7 @@ def time_update(device, agent_name="drqv2", overrides=(), batch_size=256, repeat
 
 def host_syncs(device, agent_name, overrides=(), batch_size=256):
     """None if sampling from a device-resident buffer and one update run without a host sync (CUDA's sync debug
-    mode raises at the first one), else where the first sync happened."""
-    import traceback
-
+    mode raises at the first one), else where the first sync happened. On a CPU: the same calls, unchecked."""
     from srl.data.replay import ReplayBuffer
 
     fresh_compiler()
@@ -96,8 +111,10 @@ def host_syncs(device, agent_name, overrides=(), batch_size=256):
         buffer.add_first(frame(), lane=lane)  # an open episode, written to below
     for _ in range(10):  # warm up: the compile, the graphs' recording, the buffer's one check
         agent.update(buffer.sample(batch_size, window=agent.window, window_obs=agent.window_obs), STEP)
-    torch.cuda.synchronize()
-    torch.cuda.set_sync_debug_mode("error")
+    cuda = device.type == "cuda"
+    if cuda:
+        torch.cuda.synchronize()
+        torch.cuda.set_sync_debug_mode("error")
     try:
         for _ in range(3):
             for lane in range(lanes):
@@ -105,104 +122,269 @@ def host_syncs(device, agent_name, overrides=(), batch_size=256):
             agent.update(buffer.sample(batch_size, window=agent.window, window_obs=agent.window_obs), STEP)
         return None
     except RuntimeError:
+        if not cuda:
+            raise
         frames = [f for f in traceback.extract_tb(sys.exc_info()[2]) if "/srl/" in f.filename]
         return f"{frames[-1].filename.split('/srl/')[-1]}:{frames[-1].lineno}" if frames else "inside torch"
     finally:
-        torch.cuda.set_sync_debug_mode("default")
+        if cuda:
+            torch.cuda.set_sync_debug_mode("default")
 
 
-def frames_per_hour(device, num_envs, frames, seed_frames, extra=()):
-    fresh_compiler()
+class TimeUp(BaseException):
+    """Raised inside a training run to end it (a BaseException, so that no ``except Exception`` keeps it)."""
+
+
+def _complete_lines(path, into):
+    """Copy the whole lines of a CSV that is being appended to (its last line may be half written)."""
+    text = Path(path).read_text() if Path(path).exists() else ""
+    Path(into).write_text(text[: text.rfind("\n") + 1])
+    return into
+
+
+def frames_per_hour(device, agent_name, num_envs, seconds, rounds=None, small=False, compiled=True):
+    """Train ``agent_name`` on walker_walk until ``rounds`` learning rounds (an episode on every environment)
+    after the compiling one are in train.csv, or until ``seconds`` are up; then measure the learning-phase
+    rounds it finished. The run is ended from a timer signal, which also closes its environment workers.
+
+    Episodes are 500 frames (200 with ``small``), half of walker's 1000: a round of 8 episodes then takes
+    half as long, so the seed phase, the compiling round and two measured rounds fit a stage's time box. The
+    cost per frame is the same but for one extra reset per 500 frames."""
+    from srl.train.trainer import Trainer
+
+    episode_frames = 200 if small else 500
+    seed_frames = episode_frames * (1 if small else 2)
+    round_frames = num_envs * episode_frames
+    if rounds is None:
+        rounds = 1 if small else (2 if num_envs >= 4 else 4)
+    # The round holding the first update compiles. It is the first round starting at or after the seed phase
+    # when the seed phase ends on a round boundary; otherwise the seed phase ends inside it and the round is
+    # left out with the seed phase (speed() counts only rounds that start at or after after_frame).
+    skip = 1 if seed_frames % round_frames == 0 else 0
     with tempfile.TemporaryDirectory() as runs_dir:
-        cfg = load_config(["agent=srl", "task=dmc/walker_walk", f"device={device.type}", "replay_device=same",
-                           f"num_envs={num_envs}", f"num_train_frames={frames}", f"num_seed_frames={seed_frames}",
-                           "num_eval_episodes=0", "save_checkpoint=false", "use_tb=false",
-                           f"runs_dir={runs_dir}", *extra])
+        cfg = load_config([
+            f"agent={agent_name}", "task=dmc/walker_walk", f"device={device.type}", "replay_device=same",
+            f"num_envs={num_envs}", "num_train_frames=100000000", f"num_seed_frames={seed_frames}",
+            f"max_episode_frames={episode_frames}", "num_eval_episodes=0", "save_checkpoint=false", "use_tb=false",
+            f"compile={str(compiled).lower()}", "experiment=bench", f"runs_dir={runs_dir}",
+            *(SMALL_RUN + ["device_pipeline=true"] if small else [])])
+        trainer = Trainer(cfg, quiet=True)
+        train_csv, snapshot = trainer.run_dir / "train.csv", Path(runs_dir) / "snapshot.csv"
+
+        def measure():
+            if not train_csv.exists():
+                return {"frames": 0}
+            return speed(_complete_lines(train_csv, snapshot), after_frame=seed_frames, skip=skip)
+
         started = time.perf_counter()
-        run_dir = Trainer(cfg, quiet=True).run()
+
+        def check(*_):
+            if time.perf_counter() - started > seconds or measure()["frames"] >= rounds * round_frames:
+                signal.setitimer(signal.ITIMER_REAL, 0)  # once: the run's clean-up (closing workers) must finish
+                raise TimeUp
+
+        previous = signal.signal(signal.SIGALRM, check)
+        signal.setitimer(signal.ITIMER_REAL, 1.0, 1.0)
+        try:
+            trainer.run()
+        except TimeUp:
+            pass
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
         wall = time.perf_counter() - started
-        # The first learning round holds the first update, and so the compilation: left out for every N.
-        measured = speed(run_dir / "train.csv", after_frame=seed_frames, skip=1)
-    return {"num_envs": num_envs, "wall_s": wall, **measured}
+        measured = measure()
+    if not measured["frames"]:
+        raise RuntimeError(f"no learning round finished within {seconds:.0f} s")
+    return {"agent": agent_name, "num_envs": num_envs, "compiled": compiled, "wall_s": wall,
+            "seed_frames": seed_frames, "episode_frames": episode_frames, **measured}
+
+
+# --- the stages, their plan and their JSON file ---
+
+# (stage, box in seconds, the least box worth running it in), most important first. On one H100 with a
+# warm compile cache each normally ends well inside its box: a run stops once it has its measured rounds.
+PLAN = [("updates srl", 100, 40),    # the compiled update (< 3 ms); the first compile warms Inductor's cache
+        ("fph srl 8", 100, 40),      # SRL frames per hour with 8 environments (>= 1M)
+        ("fph drqv2 1", 60, 30),     # our DrQ-v2 as the original ran, one environment (>= 4x 218k)
+        ("syncs srl", 45, 30),       # no host sync in sample + update, eager and compiled
+        ("updates drqv2", 60, 40),
+        ("fph drqv2 8", 90, 30),
+        ("fph srl 1", 60, 30)]
+# The CPU walk: the same stages with N = 2 for N = 8 (8 renderers on 2 cores measure only the contention),
+# boxes for cold compiles on 2 cores.
+SMALL_PLAN = [(stage.replace(" 8", " 2"), box, minimum) for stage, box, minimum in
+              zip([stage for stage, _, _ in PLAN], (120, 120, 90, 90, 120, 90, 90), [m for _, _, m in PLAN])]
+BUDGET = 390  # seconds for the stages; with ~20 s of set-up and GL check the call ends inside 7 minutes
+
+
+def stage_box(plan, index, left):
+    """The seconds stage ``index`` gets when ``left`` seconds of the budget remain: its own box, less what the
+    later stages' minimums need, but never under its own minimum while the budget has that (earlier stages
+    come first); None when not even its minimum is left."""
+    _, box, minimum = plan[index]
+    if left < minimum:
+        return None
+    reserve = sum(later for _, _, later in plan[index + 1:])
+    return min(left, max(minimum, min(box, left - reserve)))
+
+
+def load_result(path):
+    path = Path(path)
+    if path.exists():
+        return json.loads(path.read_text())
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    name = torch.cuda.get_device_name(0) if device.type == "cuda" else platform.processor() or "cpu"
+    return {"device": name, "cuda": device.type == "cuda", "torch": torch.__version__,
+            "python": platform.python_version(), "cpu_cores": os.cpu_count(), "updates": {}, "host_syncs": {},
+            "frames_per_hour": {}, "failures": []}
+
+
+def save_result(result, path):
+    tmp = Path(f"{path}.tmp")
+    tmp.write_text(json.dumps(result, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def add_failure(path, what, reason):
+    result = load_result(path)
+    result["failures"].append(f"{what}: {reason}")
+    save_result(result, path)
+
+
+def stage_updates(args, device, result):
+    batch, repeats, warmup = (16, 3, 2) if args.small else (256, 50, 10)
+    small = ["hidden_dim=64"] if args.small else []
+    entry = result["updates"].setdefault(args.agent, {"batch_size": batch})
+    for mode in ("eager", "compiled"):
+        flag = "compile=true" if mode == "compiled" else "compile=false"
+        entry[f"{mode}_ms"] = time_update(device, args.agent, [flag, *small], batch, repeats, warmup)
+        save_result(result, args.out)  # the eager figure survives a compile that fails or runs out of time
+        print(f"update {args.agent} batch {batch} {mode}: {entry[f'{mode}_ms']:.2f} ms", flush=True)
+    print(f"update {args.agent}: compiled / eager {entry['compiled_ms'] / entry['eager_ms']:.2f}", flush=True)
+
+
+def stage_syncs(args, device, result):
+    batch = 16 if args.small else 256
+    small = ["hidden_dim=64"] if args.small else []
+    for mode in ("compile=false", "compile=true"):
+        where = host_syncs(device, args.agent, [mode, *small], batch)
+        key = f"{args.agent} {mode}"
+        result["host_syncs"][key] = ("no host sync" if where is None else f"a host sync at {where}") \
+            if device.type == "cuda" else "not checked (no CUDA device)"
+        save_result(result, args.out)
+        print(f"sample + update {key}: {result['host_syncs'][key]}", flush=True)
+
+
+def stage_fph(args, device, result):
+    # A compile that failed in an updates stage would fail here too: measure the eager update instead, said so.
+    compiled = all("compiled_ms" in times for times in result["updates"].values())
+    measured = frames_per_hour(device, args.agent, args.num_envs, args.seconds, args.rounds, args.small, compiled)
+    result["frames_per_hour"][f"{args.agent} N={args.num_envs}"] = measured
+    save_result(result, args.out)
+    print(f"{args.agent} walker_walk num_envs={args.num_envs}" + ("" if compiled else " (eager: the compile failed)")
+          + f": {measured['frames_per_hour']:,.0f} frames/hour over {measured['frames']} learning frames (env "
+          f"{measured['env_s']:.1f} s, of which render {measured['render_s']:.1f} s; act {measured['act_s']:.1f} s; "
+          f"update {measured['update_s']:.1f} s)", flush=True)
+
+
+def stage_all(args, device, result):
+    """Each stage of the plan in a process (and process group) of its own, killed with its workers at its box."""
+    plan = SMALL_PLAN if args.small else PLAN
+    if args.only:
+        unknown = set(args.only) - {stage for stage, _, _ in plan}
+        if unknown:
+            raise SystemExit(f"gpu.py: no stage {sorted(unknown)[0]!r} in the plan: choose among "
+                             + ", ".join(stage for stage, _, _ in plan))
+        plan = [entry for entry in plan if entry[0] in args.only]
+    save_result(result, args.out)
+    started = time.perf_counter()
+    for index, (stage, _, _) in enumerate(plan):
+        left = args.budget - (time.perf_counter() - started)
+        box = stage_box(plan, index, left)
+        if box is None:
+            print(f"== {stage}: skipped, {left:.0f} s left of the budget", flush=True)
+            add_failure(args.out, stage, "skipped: the budget was spent")
+            continue
+        print(f"== {stage} (box {box:.0f} s, {time.perf_counter() - started:.0f} s into the stages)", flush=True)
+        # The fph stage ends its run itself 10 s before the box, leaving time to close the workers and measure.
+        command = [sys.executable, __file__, "--out", args.out, *(["--small"] if args.small else []),
+                   *stage.split(), *(["--seconds", f"{box - 10:.0f}"] if stage.startswith("fph") else [])]
+        process = subprocess.Popen(command, start_new_session=True)
+        try:
+            process.wait(timeout=box)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+            print(f"== {stage}: stopped at its {box:.0f} s box", flush=True)
+            add_failure(args.out, stage, f"stopped at its {box:.0f} s box")
+    print(f"== the stages took {time.perf_counter() - started:.0f} s", flush=True)
+    stage_summary(args, device, load_result(args.out))
+    return 1 if load_result(args.out)["failures"] else 0
+
+
+def stage_summary(args, device, result):
+    print(f"device: {result['device']}; torch {result['torch']}; Python {result['python']}")
+    for agent, times in result["updates"].items():
+        eager, compiled = times.get("eager_ms"), times.get("compiled_ms")
+        print(f"  update {agent:6s} batch {times['batch_size']}: eager {_ms(eager)}, compiled {_ms(compiled)}"
+              + (f" ({compiled / eager:.2f}x)" if eager and compiled else ""))
+    for key, verdict in result["host_syncs"].items():
+        print(f"  sample + update {key}: {verdict}")
+    for key, run in result["frames_per_hour"].items():
+        print(f"  {key:14s} {run['frames_per_hour']:>12,.0f} frames/hour over {run['frames']} frames"
+              + ("" if run.get("compiled", True) else ", eager update") + f" (env {run['env_s']:.1f} s, render "
+              f"{run['render_s']:.1f} s, act {run['act_s']:.1f} s, update {run['update_s']:.1f} s)")
+    if result["cuda"]:
+        srl_ms = result["updates"].get("srl", {}).get("compiled_ms")
+        rates = lambda agent: [r["frames_per_hour"] for k, r in result["frames_per_hour"].items()  # noqa: E731
+                               if k.startswith(f"{agent} ")]
+        srl_fph, drq_fph = max(rates("srl"), default=None), max(rates("drqv2"), default=None)
+        print("targets on one H100: compiled SRL update " + _ms(srl_ms) + " (< 3 ms); SRL "
+              + (f"{srl_fph:,.0f}" if srl_fph else "-") + " frames/hour (>= 1,000,000); DrQ-v2 "
+              + (f"{drq_fph / ORIGINAL_DRQV2_FRAMES_PER_HOUR:.1f}x" if drq_fph else "-")
+              + " the original's 218k frames/hour (>= 4x)")
+    for failure in result["failures"]:
+        print(f"  FAILED {failure}")
+    return 0
+
+
+def _ms(value):
+    return f"{value:.2f} ms" if value is not None else "-"
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="gpu_benchmark.json", help="the JSON file the figures are added to")
     parser.add_argument("--small", action="store_true", help="a tiny budget that runs on a CPU in minutes")
-    parser.add_argument("--batch-size", type=int)
-    parser.add_argument("--repeats", type=int)
-    parser.add_argument("--warmup", type=int)
-    parser.add_argument("--frames", type=int, help="training frames per walker_walk run, the seed phase included")
-    parser.add_argument("--seed-frames", type=int)
-    parser.add_argument("--envs", type=int, nargs="+")
-    parser.add_argument("--out", default="gpu_benchmark.json")
-    parser.add_argument("--only", nargs="+", default=["updates", "syncs", "runs"], choices=["updates", "syncs", "runs"],
-                        help="the stages to run (each can be run alone, within a time limit)")
+    stages = parser.add_subparsers(dest="stage", required=True)
+    every = stages.add_parser("all", help="the whole plan, each stage in a process of its own under its box")
+    every.add_argument("--budget", type=float, default=BUDGET, help="seconds for all the stages together")
+    every.add_argument("--only", nargs="+", help='stages of the plan to run alone, such as "fph srl 8"')
+    for name in ("updates", "syncs"):
+        stages.add_parser(name).add_argument("agent", choices=["drqv2", "srl"])
+    fph = stages.add_parser("fph")
+    fph.add_argument("agent", choices=["drqv2", "srl"])
+    fph.add_argument("num_envs", type=int)
+    fph.add_argument("--seconds", type=float, default=300, help="when to end the run if it has not measured enough")
+    fph.add_argument("--rounds", type=int, help="measured rounds after which the run stops (default: 2 with 4 or "
+                     "more environments, else 4; 1 with --small)")
+    stages.add_parser("summary")
     args = parser.parse_args(argv)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    small = dict(batch_size=16, repeats=3, warmup=2, frames=2400, seed_frames=400, envs=[1, 2])
-    full = dict(batch_size=256, repeats=50, warmup=10, frames=44_000, seed_frames=4000, envs=[1, 8])
-    for key, value in (small if args.small else full).items():
-        if getattr(args, key) is None:
-            setattr(args, key, value)
-    # The small run keeps the code paths and shrinks what costs: episodes, networks, frames.
-    run_extra = ["max_episode_frames=400", "hidden_dim=64", "batch_size=16"] if args.small else []
-    run_extra.append("device_pipeline=true")  # the GPU data path, on a CPU too (replay_device=same below)
-    name = torch.cuda.get_device_name(0) if device.type == "cuda" else platform.processor() or "cpu"
-    print(f"device: {name}; torch {torch.__version__}; {os.cpu_count()} CPU cores", flush=True)
-    result = {"device": name, "torch": torch.__version__, "cpu_cores": os.cpu_count(), "updates": {},
-              "host_syncs": {}, "runs": [], "failures": []}
-
-    def save():  # after every figure: a stage that fails or a time limit loses nothing measured before
-        with open(args.out, "w") as f:
-            json.dump(result, f, indent=2)
-
-    def stage(what, measure):
-        try:
-            measure()
-        except Exception as error:  # noqa: BLE001 - reported, and the next figure is still measured
-            result["failures"].append(f"{what}: {type(error).__name__}: {error}")
-            print(f"{what}: FAILED ({type(error).__name__}: {error})", flush=True)
-        save()
-
-    def updates(agent_name):
-        eager = time_update(device, agent_name, ["compile=false"], args.batch_size, args.repeats, args.warmup)
-        result["updates"][agent_name] = {"eager_ms": eager}
-        compiled = time_update(device, agent_name, ["compile=true"], args.batch_size, args.repeats, args.warmup)
-        result["updates"][agent_name]["compiled_ms"] = compiled
-        print(f"update {agent_name:5s} batch {args.batch_size}: eager {eager:8.2f} ms  compiled {compiled:8.2f} ms  "
-              f"compiled/eager {compiled / eager:.2f}", flush=True)
-
-    def syncs(agent_name, mode):
-        where = host_syncs(device, agent_name, [mode], args.batch_size)
-        result["host_syncs"][f"{agent_name} {mode}"] = where
-        print(f"sample + update {agent_name} {mode}: " + ("no host sync" if where is None
-                                                          else f"a host sync at {where}"), flush=True)
-
-    def run(num_envs):
-        measured = frames_per_hour(device, num_envs, args.frames, args.seed_frames, ["compile=true", *run_extra])
-        result["runs"].append(measured)
-        print(f"srl walker_walk num_envs={num_envs}: {measured['frames_per_hour']:,.0f} frames/hour over "
-              f"{measured['frames']} learning frames (env {measured['env_s']:.1f} s, of which render "
-              f"{measured['render_s']:.1f} s; act {measured['act_s']:.1f} s; update {measured['update_s']:.1f} s)",
-              flush=True)
-
-    if "updates" in args.only:
-        for agent_name in ("drqv2", "srl"):
-            stage(f"update {agent_name}", lambda: updates(agent_name))
-    if "syncs" in args.only and device.type == "cuda":
-        for agent_name in ("drqv2", "srl"):
-            for mode in ("compile=false", "compile=true"):
-                stage(f"host syncs {agent_name} {mode}", lambda: syncs(agent_name, mode))
-    if "runs" in args.only:
-        for num_envs in args.envs:
-            stage(f"run num_envs={num_envs}", lambda: run(num_envs))
-    if device.type == "cuda" and result["runs"] and "srl" in result["updates"]:
-        srl_ms = result["updates"]["srl"].get("compiled_ms", float("nan"))
-        best = max(measured["frames_per_hour"] for measured in result["runs"])
-        print(f"targets: compiled SRL update {srl_ms:.2f} ms (< 3), best {best:,.0f} frames/hour (>= 1,000,000)")
-    print(f"wrote {args.out}" + (f"; {len(result['failures'])} stage(s) failed" if result["failures"] else ""))
-    return 1 if result["failures"] else 0
+    result = load_result(args.out)
+    if args.stage in ("all", "summary"):
+        return globals()[f"stage_{args.stage}"](args, device, result)
+    print(f"[{args.stage}] device: {result['device']}; torch {torch.__version__}", flush=True)
+    what = " ".join(str(v) for v in (args.stage, args.agent, getattr(args, "num_envs", ""))).strip()
+    try:
+        globals()[f"stage_{args.stage}"](args, device, result)
+    except Exception as error:  # noqa: BLE001 - reported in the JSON; the plan goes on with the next stage
+        traceback.print_exc()
+        add_failure(args.out, what, f"{type(error).__name__}: {error}")
+        print(f"{what}: FAILED ({type(error).__name__}: {error})", flush=True)
+        return 1
+    return 0
 
 
 if __name__ == "__main__":
