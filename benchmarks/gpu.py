@@ -211,10 +211,10 @@ PLAN = [("updates srl", 100, 40),    # the compiled update (< 3 ms); the first c
         ("updates drqv2", 60, 40),
         ("fph drqv2 8", 90, 30),
         ("fph srl 1", 60, 30)]
-# The CPU walk: the same stages with N = 2 for N = 8 (8 renderers on 2 cores measure only the contention),
-# boxes for cold compiles on 2 cores.
-SMALL_PLAN = [(stage.replace(" 8", " 2"), box, minimum) for stage, box, minimum in
-              zip([stage for stage, _, _ in PLAN], (120, 120, 90, 90, 120, 90, 90), [m for _, _, m in PLAN])]
+# The CPU walk: the same stages with N = 2 for N = 8 (8 renderers on 2 cores measure only the contention), under
+# boxes wide enough for cold compiles on 2 cores shared with other work; its stages end on their own long before.
+SMALL_PLAN = [(stage.replace(" 8", " 2"), 240, minimum) for stage, _, minimum in PLAN]
+SMALL_BUDGET = 1200
 BUDGET = 390  # seconds for the stages; with ~20 s of set-up and GL check the call ends inside 7 minutes
 
 
@@ -291,6 +291,7 @@ def stage_fph(args, device, result):
 def stage_all(args, device, result):
     """Each stage of the plan in a process (and process group) of its own, killed with its workers at its box."""
     plan = SMALL_PLAN if args.small else PLAN
+    budget = args.budget or (SMALL_BUDGET if args.small else BUDGET)
     if args.only:
         unknown = set(args.only) - {stage for stage, _, _ in plan}
         if unknown:
@@ -300,7 +301,7 @@ def stage_all(args, device, result):
     save_result(result, args.out)
     started = time.perf_counter()
     for index, (stage, _, _) in enumerate(plan):
-        left = args.budget - (time.perf_counter() - started)
+        left = budget - (time.perf_counter() - started)
         box = stage_box(plan, index, left)
         if box is None:
             print(f"== {stage}: skipped, {left:.0f} s left of the budget", flush=True)
@@ -359,7 +360,8 @@ def main(argv=None):
     parser.add_argument("--small", action="store_true", help="a tiny budget that runs on a CPU in minutes")
     stages = parser.add_subparsers(dest="stage", required=True)
     every = stages.add_parser("all", help="the whole plan, each stage in a process of its own under its box")
-    every.add_argument("--budget", type=float, default=BUDGET, help="seconds for all the stages together")
+    every.add_argument("--budget", type=float, help=f"seconds for all the stages together (default {BUDGET}; "
+                       f"{SMALL_BUDGET} with --small)")
     every.add_argument("--only", nargs="+", help='stages of the plan to run alone, such as "fph srl 8"')
     for name in ("updates", "syncs"):
         stages.add_parser(name).add_argument("agent", choices=["drqv2", "srl"])

@@ -51,7 +51,7 @@ def test_a_mechanism_with_default_hooks_leaves_the_backbone_bit_for_bit():
 def test_beta_comes_from_the_updates_actor_forward_and_sets_the_std():
     agent = drm_agent()
     mechanism = agent.mechanism
-    assert float(mechanism.beta) == 1.0 and agent.std(0) == pytest.approx(0.8 * dormant_std(1.0))  # DrM's DMC 0.8
+    assert float(mechanism.beta) == 1.0 and agent.std(0) == pytest.approx(dormant_std(1.0))  # DrM at HEAD: c = 1
     b = batch()
     twin = copy.deepcopy(agent)
     torch.manual_seed(5)
@@ -67,12 +67,28 @@ def test_beta_comes_from_the_updates_actor_forward_and_sets_the_std():
     # A fresh actor has few dormant units: beta < beta* past the seed phase awakens it at once, and the
     # schedule restarts from its start.
     assert beta < 0.2 and int(agent.mechanism.awaken_step) == 10_000
-    assert agent.std(10_000) == pytest.approx(max(0.8 * dormant_std(beta), agent.stddev(0)))
+    assert agent.std(10_000) == pytest.approx(max(dormant_std(beta), agent.stddev(0)))
     assert metrics["drm_lambda"].item() == pytest.approx(target_lambda(beta, 0.6))
 
 
+@pytest.mark.parametrize("task", ["dmc/walker_walk", "metaworld/pick-place", "adroit/hammer"])
+def test_the_default_std_is_drm_heads_sigmoid_on_every_suite(task):
+    """DrM at HEAD (agents/drm.py, drm_mw.py, drm_adroit.py): 1 / (1 + exp(-10 (beta - 0.2))), before awakening."""
+    import math
+
+    mechanism = make_agent(load_config(SMALL + ["agent=drm", f"task={task}", "obs=pixels"]), (9, 84, 84),
+                           torch.uint8, 3, "cpu", proprio_dim=0).mechanism
+    for beta in (0.0, 0.1, 0.2, 0.35, 1.0):
+        mechanism._beta = beta
+        assert mechanism.exploration_std(None, 0) == pytest.approx(1 / (1 + math.exp(-10 * (beta - 0.2))), abs=1e-12)
+    first_commit = make_agent(load_config(SMALL + ["agent=drm", "drm.dormant_std_scale=0.8"]), (9, 84, 84),
+                              torch.uint8, 3, "cpu").mechanism  # DrM's first commit on DMC, still a switch
+    first_commit._beta = 0.2
+    assert first_commit.exploration_std(None, 0) == pytest.approx(0.4)
+
+
 def test_awakening_restarts_the_schedule_and_takes_the_larger_std():
-    agent = drm_agent(["stddev_schedule=linear(1.0,0.1,1000)", "num_seed_frames=4000", "drm.dormant_std_scale=1"])
+    agent = drm_agent(["stddev_schedule=linear(1.0,0.1,1000)", "num_seed_frames=4000"])
     mechanism = agent.mechanism
     mechanism.monitor.ratio = lambda: 0.1  # below beta* = 0.2
     mechanism.after_actor_forward(agent, 1500)  # still in the seed phase (2000 agent steps): no awakening

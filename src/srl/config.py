@@ -104,7 +104,7 @@ class DrMConfig:
     dormant_threshold: float = 0.025  # a unit is dormant below this fraction of its layer's mean |output|
     target_dormant_ratio: float = 0.2  # beta*: the centre of the std and lambda sigmoids, the awakening bar
     dormant_temp: float = 10.0  # kappa of sigma(beta) = c / (1 + exp(-kappa (beta - beta*)))
-    dormant_std_scale: float = 0.8  # c: DrM's DMC agent has 0.8, its MetaWorld and Adroit agents 1
+    dormant_std_scale: float = 1.0  # c: DrM at HEAD (agents/drm.py, drm_mw.py, drm_adroit.py); its first commit had 0.8 on DMC
     target_lambda: float = 0.6  # lambda*: the most weight the expectile value gets in the critic target
     lambda_temp: float = 50.0  # kappa_lambda of lambda(beta) = lambda* / (1 + exp(kappa_lambda (beta - beta*)))
     lambda_mode: str = "dormant"  # dormant (DMC, Adroit: lambda(beta)) or constant (MetaWorld: lambda = lambda*)

@@ -2,7 +2,7 @@
 ratio beta steers exploration, exploitation and periodic resets.
 
     beta        = pooled fraction of dormant units of the actor's Linear layers, on this update's batch
-    sigma(beta) = c / (1 + exp(-kappa (beta - beta*)))          c = drm.dormant_std_scale (0.8 DMC, 1 MW/Adroit)
+    sigma(beta) = c / (1 + exp(-kappa (beta - beta*)))          c = drm.dormant_std_scale (1, DrM at HEAD)
     sigma_t     = sigma(beta)                                   before awakening
                 = max(sigma(beta), schedule(t - t_awake))       after (t_awake: first beta < beta*)
     L_V         = mean( |tau_e - 1[u > 0]| u^2 ),  u = V(sg h) - min_k Q_k(sg h, a_t)       (V's own Adam,

@@ -81,7 +81,7 @@ drm:
   dormant_threshold: 0.025
   target_dormant_ratio: 0.2
   dormant_temp: 10.0
-  dormant_std_scale: 0.8
+  dormant_std_scale: 1.0
   target_lambda: 0.6
   lambda_temp: 50.0
   lambda_mode: dormant

@@ -10,6 +10,5 @@ discount: 0.99  # DrM (with nstep 3, the default)
 num_train_frames: 4000000  # ambiguity 17: DrM's 6.1M, capped at SRL's "1 ~ 4M"
 stddev_schedule: 'linear(1.0,0.1,500000)'  # DrM
 drm:  # DrM's Adroit agent (drm_adroit.yaml, spec 7.2); read by agent=drm only
-  dormant_std_scale: 1.0
   expectile: 0.7
   max_perturb_factor: 0.9

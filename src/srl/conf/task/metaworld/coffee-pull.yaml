@@ -10,7 +10,6 @@ num_train_frames: 2100000  # DrM's MetaWorld preset, within the paper's 1-4M (am
 stddev_schedule: 'linear(1.0,0.1,500000)'  # DrQ-v2's 'medium' preset, also DrM's MetaWorld one (spec 6.2, ambiguity 16)
 # nstep keeps the default 3 (Table 3, ambiguity 18); nstep=10 reproduces DrM's effective setting.
 drm:  # DrM's MetaWorld agent (drm_mw.yaml, spec 4.6 and 7.2); read by agent=drm only
-  dormant_std_scale: 1.0
   lambda_mode: constant
   target_lambda: 0.5
   max_perturb_factor: 0.95
