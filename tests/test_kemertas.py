@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from srl.nets.actor_critic import pre_tanh
 from srl.agents import DBCObjective, make_agent
 from srl.agents.objective import Encoded
 from srl.bisim.metric import pair_permutation
@@ -93,7 +94,7 @@ def test_the_norm_constraint_projects_embeddings_and_predicted_means():
     assert kem.radius == pytest.approx(5.0)
     h = agent.encoder(torch.randn(64, 5) * 50)
     assert h.norm(dim=-1).max() > 5.0
-    z = kem.embed(Encoded(h=h, trunk=agent.critic.trunk(h)))
+    z = kem.embed(Encoded(h=h, trunk=agent.critic.trunk(h), pre_tanh=pre_tanh(agent.critic.trunk, h)))
     assert z.norm(dim=-1).max() <= 5.0 + 1e-4
     inside = h.norm(dim=-1) <= 5.0
     torch.testing.assert_close(z[inside], h[inside].float())
@@ -110,8 +111,8 @@ def test_the_intrinsic_reward_by_hand():
     obs, next_obs = np.random.default_rng(0).normal(size=(2, 5)).astype(np.float32)
     action = np.array([0.3], np.float32)
     with torch.no_grad():
-        z = agent.critic.trunk(agent.encoder(torch.as_tensor(obs)[None]))
-        next_z = agent.critic.trunk(agent.encoder(torch.as_tensor(next_obs)[None]))
+        z = pre_tanh(agent.critic.trunk, agent.encoder(torch.as_tensor(obs)[None]))
+        next_z = pre_tanh(agent.critic.trunk, agent.encoder(torch.as_tensor(next_obs)[None]))
         mu = kem.model(z, torch.as_tensor(action)[None])[0]
         by_hand = 2.0 * min(0.5 * float((mu - next_z).pow(2).mean()), 0.1)
     assert agent.reward_bonus(obs, action, next_obs) == pytest.approx(by_hand, rel=1e-5)
@@ -122,15 +123,16 @@ def test_inverse_dynamics_joins_the_loss_and_trains_the_encoder_through_both_lat
     with_id = state_agent(["agent=kemertas", "kemertas.id_weight=3.0"])
     without = state_agent(["agent=kemertas"])
     batch = state_batch()
-    encoded = lambda agent: Encoded(h=(h := agent.encoder(batch.obs)), trunk=agent.critic.trunk(h))  # noqa: E731
+    encoded = lambda agent: Encoded(h=(h := agent.encoder(batch.obs)), trunk=agent.critic.trunk(h),  # noqa: E731
+                                    pre_tanh=pre_tanh(agent.critic.trunk, h))
     torch.manual_seed(4)
     loss_id, metrics = with_id.objectives[0].loss(with_id, encoded(with_id), batch, 0)
     torch.manual_seed(4)
     loss_plain, _ = without.objectives[0].loss(without, encoded(without), batch, 0)
     assert (loss_id - loss_plain).item() == pytest.approx(3.0 * metrics["kemertas_inverse_loss"].item(), rel=1e-5)
     inverse = with_id.objectives[0].inverse
-    z = with_id.critic.trunk(with_id.encoder(batch.obs))
-    next_z = with_id.critic.trunk(with_id.encoder(batch.window_obs[:, 0]))
+    z = pre_tanh(with_id.critic.trunk, with_id.encoder(batch.obs))
+    next_z = pre_tanh(with_id.critic.trunk, with_id.encoder(batch.window_obs[:, 0]))
     torch.testing.assert_close(metrics["kemertas_inverse_loss"], inverse.loss(z, next_z, batch.action).detach())
 
 

@@ -8,6 +8,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from srl.nets.actor_critic import trunk_forward
 from srl.agents import DBCObjective, Encoded, SRLObjective, make_agent
 from srl.bisim.metric import pair_permutation, w2_diagonal_gaussian, weak_bisim_target
 from srl.config import load_config
@@ -41,7 +42,8 @@ def window_batch(size=16, window=2, obs_shape=OBS_SHAPE, dtype=torch.uint8, seed
 
 def encode(agent, batch):
     h = agent.encoder(batch.obs)
-    return Encoded(h=h, trunk=agent.critic.trunk(h))
+    pre_tanh, z = trunk_forward(agent.critic.trunk, h)
+    return Encoded(h=h, trunk=z, pre_tanh=pre_tanh)
 
 
 def grads(module):
@@ -225,10 +227,10 @@ def test_every_switch_updates_to_finite_metrics(overrides):
 
 # --- DBC ---
 
-def test_dbc_defaults_follow_spec_2():
+def test_dbc_defaults_follow_its_code():
     cfg = load_config(["agent=dbc"])
-    assert (cfg.dbc.coef, cfg.dbc.distance, cfg.dbc.model, cfg.dbc.latent) == (0.5, "huber_elementwise",
-                                                                                "probabilistic", "trunk")
+    assert (cfg.dbc.coef, cfg.dbc.distance, cfg.dbc.model, cfg.dbc.latent, cfg.dbc.encoder_step) == (
+        0.5, "huber_elementwise", "probabilistic", "pretanh", "after")
     agent = make("dbc")
     assert (agent.window, agent.window_obs) == (1, 1)
 
@@ -278,7 +280,7 @@ def test_dbc_losses_train_encoder_model_and_decoder_and_use_the_immediate_reward
     encoded = encode(agent, batch)
     twin = copy.deepcopy(objective)
     torch.manual_seed(0)
-    mu, sigma = twin.model(encoded.trunk.detach(), batch.action)
+    mu, sigma = twin.model(encoded.pre_tanh.detach(), batch.action)  # DBC's latent: the trunk before its tanh
     predicted = mu + sigma * torch.randn_like(sigma)
     torch.manual_seed(0)
     _, again = objective.loss(agent, encode(agent, batch), batch, 10_000)

@@ -42,6 +42,16 @@ class SACConfig:
     target_update_freq: int = 2  # updates between target EMAs
     encoder_tau: float = 0.005  # EMA rate of the target encoder (DBC: 0.05)
     burst: bool = True  # as many updates as seed steps when the seed phase ends
+    # What the actor and target cadences count: env_steps, as DBC's and Kemertas et al.'s update(step) do (so their
+    # burst, all at step init_steps, steps the actor every update), or updates.
+    cadence: str = "env_steps"
+    fresh_actor_latent: bool = True  # the actor reads the encoder after its steps (theirs); false: the critic's input
+    # log pi of the action on the environment's scale: log pi(a / scale) - |A| log scale. Their pendulum acts in
+    # torques of [-2, 2] (the gym/sparse_pendulum preset sets 2); 1 is the normalised action in [-1, 1].
+    action_scale: float = 1.0
+    # The tanh correction log(1 - tanh(u)^2): capped, their log(relu(1 - a^2) + 1e-6) (DBC's and Kemertas'
+    # sac_ae-style actor, which stops at -13.8 per dimension for |u| > 7), or exact, 2 (log 2 - u - softplus(-2u)).
+    log_det: str = "capped"
 
 
 @dataclass
@@ -54,7 +64,8 @@ class SRLConfig:
     # C_1 enters no loss: Assumption A.1 (E r <= C_1 before success) is what makes mu_c >= 2 C_1 >= |E r_i - E r_j|,
     # the condition of Theorems 4.4 and 4.5. Kept so a run records the assumption it was configured under.
     c1: float = 0.1
-    latent: str = "trunk"  # trunk (critic's Linear-LN-tanh), head (own projection on the encoder), encoder (raw h)
+    latent: str = "trunk"  # trunk (critic's Linear-LN-tanh), pretanh (its LN output), head (own projection), encoder
+    encoder_step: str = "summed"  # summed with the critic's (one backward), after or before it (srl/agents/objective.py)
     distance: str = "l2"  # l2 (appendix D.1), l1, huber_elementwise (DBC's per-dimension form, shared margins)
     target: str = "unrolled"  # unrolled (8.2), consecutive (alternative B), mean_margin (alternative C)
     eps_mode: str = "joint"  # joint (theta by the encoder loss), fixed (f = fixed_sigma), nll (f fit by Gaussian NLL)
@@ -72,7 +83,8 @@ class DBCConfig:
     """DBC's bisimulation objective (Zhang et al. 2021) on the DrQ-v2 backbone (spec 2.2 and ambiguity 27)."""
 
     coef: float = 0.5  # bisim_coef; the transition and reward losses have weight 1
-    latent: str = "trunk"
+    latent: str = "pretanh"  # DBC's embedding, LN(Linear(h)) with no tanh (deep_bisim4control encoder.py)
+    encoder_step: str = "after"  # DBC's second encoder step, after the critic's (agent/bisim_agent.py, update)
     distance: str = "huber_elementwise"  # DBC's element-wise smooth-L1; l1 is the paper's form
     model: str = "probabilistic"  # DBC's local runs; deterministic is DBC's code default
     model_hidden_dim: int = 512
@@ -86,7 +98,8 @@ class KemertasConfig:
     coef: float = 0.5  # bisim_coef
     c_r: float = 1.0  # weight of the reward distance in the target
     c_t: Optional[float] = None  # weight of the transition distance; null = the discount (DBC's gamma)
-    latent: str = "trunk"
+    latent: str = "pretanh"  # their encoder's output, DBC's (RobustBisimulation encoder.py): no tanh
+    encoder_step: str = "after"  # their second encoder step (RobustBisimulation agent/bisim_agent.py, update)
     distance: str = "huber_elementwise"  # their 'huber' (DBC's element-wise form), l1 or l2
     model: str = "deterministic"  # their default transition model
     model_hidden_dim: int = 512
@@ -198,16 +211,21 @@ class Config:
 _CHOICES = {
     "obs": ("pixels", "states"),
     "precision": ("fp32", "bf16"),
-    "srl.latent": ("trunk", "head", "encoder"),
+    "srl.latent": ("trunk", "pretanh", "head", "encoder"),
+    "srl.encoder_step": ("summed", "after", "before"),
+    "dbc.encoder_step": ("summed", "after", "before"),
+    "kemertas.encoder_step": ("summed", "after", "before"),
+    "sac.cadence": ("env_steps", "updates"),
+    "sac.log_det": ("capped", "exact"),
     "srl.distance": ("l2", "l1", "huber_elementwise"),
     "srl.target": ("unrolled", "consecutive", "mean_margin"),
     "srl.eps_mode": ("joint", "fixed", "nll"),
     "srl.model": ("deterministic", "probabilistic"),
-    "dbc.latent": ("trunk", "head", "encoder"),
+    "dbc.latent": ("trunk", "pretanh", "head", "encoder"),
     "dbc.distance": ("l2", "l1", "huber_elementwise"),
     "dbc.model": ("deterministic", "probabilistic"),
     "drm.lambda_mode": ("dormant", "constant"),
-    "kemertas.latent": ("trunk", "head", "encoder"),
+    "kemertas.latent": ("trunk", "pretanh", "head", "encoder"),
     "kemertas.distance": ("l2", "l1", "huber_elementwise"),
     "kemertas.model": ("deterministic", "probabilistic"),
     "drm.critic_head": ("mlp", "dropout_layernorm"),
@@ -367,11 +385,27 @@ def _validate_objectives(cfg):
             raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be at least 1")
     if cfg.sac.init_temperature <= 0 or not 0 < cfg.sac.encoder_tau <= 1:
         raise UserError("sac.init_temperature must be positive and sac.encoder_tau in (0, 1]")
+    if cfg.sac.action_scale <= 0:
+        raise UserError(f"sac.action_scale={cfg.sac.action_scale} must be positive")
+    _validate_kemertas_norm(cfg, c_t)
     if cfg.drm.perturb_interval < 1:
         raise UserError(f"drm.perturb_interval={cfg.drm.perturb_interval} must be at least 1 agent step")
     for key in ("srl.model_batch_size", "dbc.model_batch_size"):
         if OmegaConf.select(cfg, key) < 0:
             raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be zero (the whole batch) or more")
+
+
+def _validate_kemertas_norm(cfg, c_t):
+    """Their norm constraint must be able to bind: a tanh trunk's latent has a norm of at most sqrt(feature_dim)."""
+    kem = cfg.kemertas
+    if cfg.agent.name != "kemertas" or not kem.max_norm or cfg.backbone.name != "drqv2":
+        return
+    radius = 0.5 * kem.c_r / (1.0 - c_t)
+    reach = cfg.feature_dim ** 0.5
+    if kem.latent in ("trunk", "head") and radius >= reach:
+        raise UserError(f"kemertas.max_norm=true projects onto a ball of radius {radius:g}, which the tanh latent "
+                        f"kemertas.latent={kem.latent} (norm at most sqrt(feature_dim) = {reach:.2f}) never leaves: "
+                        "use kemertas.latent=pretanh (the default) or encoder, or kemertas.max_norm=false")
 
 
 def _quote_call(override):

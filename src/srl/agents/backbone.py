@@ -1,5 +1,6 @@
 """What every backbone (DrQ-v2's, SAC's) shares: the objectives it carries, their replay windows and
-intrinsic rewards, how many updates a step makes, and checkpoints of its modules and optimisers.
+intrinsic rewards, where their encoder steps go relative to the critic's (``learn``), how many updates a
+step makes, and checkpoints of its modules and optimisers.
 
 A backbone sets ``device``, ``encoder``, ``critic`` (whose ``trunk`` maps the encoder output to the latent
 the objectives read), ``objectives``, ``augment`` (whether pixels get DrQ's random shift), ``num_updates``,
@@ -46,17 +47,67 @@ class Backbone:
         return sum(objective.reward_bonus(self, obs, action, next_obs) for objective in self.objectives
                    if objective.gives_reward_bonus)
 
-    def add_objective_losses(self, loss, encoded, batch, step, metrics):
-        """The critic loss plus every objective's, on the same encoding; their metrics join ``metrics``."""
+    @property
+    def encoder_step(self):
+        """Where the objectives' encoder step goes: summed with the critic's, or a step of its own after or before
+        it (srl/agents/objective.py); one place for all of an agent's objectives."""
+        steps = {objective.encoder_step for objective in self.objectives}
+        if len(steps) > 1:
+            raise ValueError(f"the objectives of one agent must share their encoder step, not {sorted(steps)}")
+        return steps.pop() if steps else "summed"
+
+    def representation_optimizer(self, lr):
+        """The Adam of an objective's own encoder step: the encoder's and the critic trunk's parameters, moments
+        apart from the critic's Adams (DBC's ``encoder_optimizer``); None when the objectives' losses are summed
+        with the critic's."""
+        if self.encoder_step == "summed":
+            return None
+        params = list(self.encoder.parameters()) + list(self.critic.trunk.parameters())
+        return torch.optim.Adam(params, lr=lr, **self.adam_options)
+
+    def objective_loss(self, encoded, batch, step, metrics):
+        """The sum of every objective's loss on ``encoded``; their metrics join ``metrics``."""
+        loss = None
         for objective in self.objectives:
             objective_loss, objective_metrics = objective.loss(self, encoded, batch, step)
-            loss = loss + objective_loss
+            loss = objective_loss if loss is None else loss + objective_loss
             metrics.update(objective_metrics)
         return loss
 
+    def learn(self, encode, critic_loss, batch, step, metrics):
+        """The critic's encoder step and the objectives', in the order ``encoder_step`` gives; returns the
+        encoding the critic's loss read. ``encode()`` encodes the batch with the encoder as it is now, ``critic_loss(
+        encoded)`` is the critic's loss on an encoding."""
+        mode = self.encoder_step
+        if mode == "before":
+            self.step_representation(self.objective_loss(encode(), batch, step, metrics))
+        encoded = encode()
+        loss = critic_loss(encoded)
+        if mode == "summed" and len(self.objectives):  # the critic's loss first: the same sum as ever, bit for bit
+            loss = loss + self.objective_loss(encoded, batch, step, metrics)
+        self.step_encoder_and_critic(loss)
+        if mode == "after":
+            self.step_representation(self.objective_loss(encode(), batch, step, metrics))
+        return encoded
+
+    def critic_step_optimizers(self):
+        """The Adams one backward of the critic's loss steps (with the objectives' when their losses are summed)."""
+        summed = self.objective_opt is not None and self.encoder_step == "summed"
+        return [self.encoder_opt, self.critic_opt] + ([self.objective_opt] if summed else [])
+
     def step_encoder_and_critic(self, loss):
-        """One backward of the summed loss; steps the encoder's, the critic's and the objectives' Adam."""
-        optimizers = [self.encoder_opt, self.critic_opt] + ([self.objective_opt] if self.objective_opt else [])
+        """One backward of the critic's loss (summed with the objectives', if so); steps its Adams."""
+        optimizers = self.critic_step_optimizers()
+        for optimizer in optimizers:
+            optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        for optimizer in optimizers:
+            optimizer.step()
+
+    def step_representation(self, loss):
+        """One backward of the objectives' losses alone; steps encoder and trunk by their own Adam, and the
+        objectives' parameters."""
+        optimizers = [self.representation_opt] + ([self.objective_opt] if self.objective_opt else [])
         for optimizer in optimizers:
             optimizer.zero_grad(set_to_none=True)
         loss.backward()

@@ -10,6 +10,11 @@ Per update, with pairs (i, j = perm[i]), immediate rewards r (not the n-step ret
 
 DBC's distances are element-wise smooth-L1 (B x 50) with the per-dimension W2 sqrt((mu_i - mu_j)^2 +
 (sigma_i - sigma_j)^2); ``dbc.distance=l1`` gives the paper's ||z_i - z_j||_1 with the closed-form W2.
+
+Defaults from DBC's code (facebookresearch/deep_bisim4control): z is its encoder's output, LN(Linear(h)) with
+no tanh (encoder.py), here the critic trunk before its tanh (``dbc.latent=pretanh``); the encoder steps twice
+per update, on the critic loss and then, recomputed with the updated encoder, on these three losses through an
+Adam of its own (agent/bisim_agent.py ``update``; ``dbc.encoder_step=after``).
 """
 
 import torch
@@ -34,6 +39,7 @@ class DBCObjective(Objective):
         self.c_r, self.c_t = 1.0, cfg.discount  # the weights of the reward and transition terms of the target
         self.model_rows = dbc.model_batch_size
         self.latent = LatentSpace(dbc.latent, repr_dim, cfg.feature_dim)
+        self.encoder_step = dbc.encoder_step
         dim = self.latent.dim
         self.model = LatentModel(dim, action_dim, dbc.model_hidden_dim, probabilistic=dbc.model == "probabilistic")
         self.reward_decoder = nn.Sequential(nn.Linear(dim, 512), nn.LayerNorm(512), nn.ReLU(), nn.Linear(512, 1))
@@ -47,7 +53,7 @@ class DBCObjective(Objective):
         reward_loss = F.mse_loss(self.reward_decoder(predicted).float(), reward)
         bisim_loss, metrics = self.bisim_loss(z, reward, mu.detach(), sigma.detach())
         metrics.update({"dbc_transition_loss": transition_loss.detach(), "dbc_reward_loss": reward_loss.detach(),
-                        "model_error": model_error})
+                        "model_error": model_error, **self.latent.saturation(encoded)})
         return self.coef * bisim_loss + transition_loss + reward_loss, metrics
 
     def transition_loss(self, agent, mu, sigma, batch):

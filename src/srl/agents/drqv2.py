@@ -8,8 +8,10 @@ Per update, on a batch (s_t, a_t, R_t, Gamma_t, s_{t+n}) whose frames are augmen
     L_pi = -min_k Q_k(sg h, clamp(mu(sg h) + clip(sigma xi, -c, c)))                 -> steps the actor only
     Qbar <- tau Q + (1 - tau) Qbar
 
-Objectives add their losses to L_Q before the one backward, reading the same h and z (computed once);
-the actor never trains the encoder. A mechanism (srl/agents/mechanism.py: DrM) changes the std, the
+Objectives add their losses to L_Q before the one backward, reading the same h and z (computed once), or
+step the encoder on their own after or before the critic's step (``encoder_step``, srl/agents/objective.py;
+``Backbone.learn`` orders the steps); the actor reads sg h of the critic's encoding and never trains the
+encoder. A mechanism (srl/agents/mechanism.py: DrM) changes the std, the
 bootstrap value and when the networks are reset, through hooks called in the order that file gives.
 With ``proprio_dim`` > 0 (Adroit's hand state, ambiguity 20) actor and critic fuse q_t (q_{t+n} in the
 target) after their trunks, DrM's way; z stays the image feature.
@@ -29,7 +31,7 @@ from srl.agents.backbone import Backbone, adam_options
 from srl.agents.objective import Encoded
 from srl.data.augment import random_shift
 from srl.errors import UserError
-from srl.nets.actor_critic import Actor, Critic, TruncatedNormal
+from srl.nets.actor_critic import Actor, Critic, TruncatedNormal, trunk_forward
 from srl.nets.encoders import make_encoder
 from srl.utils.malloc import keep_freed_memory
 from srl.utils.schedule import parse_schedule
@@ -73,6 +75,7 @@ class DrQV2Agent(Backbone):
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr, **self.adam_options)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr, **self.adam_options)
         self.objective_opt = self.objective_optimizer(cfg.lr)
+        self.representation_opt = self.representation_optimizer(cfg.lr)
         self.precision = cfg.precision
         self.num_updates = 0
         self.compiled = CompiledUpdate(self, cuda_graphs=cfg.cuda_graphs) if cfg.compile else None
@@ -99,6 +102,8 @@ class DrQV2Agent(Backbone):
         optimizers = {"encoder_opt": self.encoder_opt, "actor_opt": self.actor_opt, "critic_opt": self.critic_opt}
         if self.objective_opt is not None:
             optimizers["objective_opt"] = self.objective_opt
+        if self.representation_opt is not None:
+            optimizers["representation_opt"] = self.representation_opt
         if self.mechanism is not None:
             optimizers.update(self.mechanism.optimizers())
         return optimizers
@@ -131,6 +136,13 @@ class DrQV2Agent(Backbone):
         return action if batched else action[0]
 
     # --- learning ---
+    def encode(self, obs):
+        """h = E(obs), z = trunk_Q(h) and z's pre-tanh LN(W h), each computed once (under the autocast in use)."""
+        with self.autocast():
+            h = self.encoder(obs)
+            pre_tanh, z = trunk_forward(self.critic.trunk, h)
+        return Encoded(h=h, trunk=z, pre_tanh=pre_tanh)
+
     def update(self, batch, step):
         if self.compiled is not None:
             return self.compiled.update(batch, step)
@@ -141,26 +153,27 @@ class DrQV2Agent(Backbone):
         if self.augment:
             obs, next_obs = self.shift(obs), self.shift(next_obs)
         batch.obs, batch.next_obs = obs, next_obs
-        with self.autocast():
-            h = self.encoder(obs)
-            z = self.critic.trunk(h)
-            with torch.no_grad():
-                next_h = self.encoder(next_obs)
-            actor_mean = None
-            if mechanism is not None:
-                # The actor update's forward, made before the critic step (which leaves the actor alone) so
-                # that the mechanism can read it first; the std is not needed for the mean.
-                with mechanism.actor_recording():
-                    actor_mean = self.actor(h.detach(), 1.0, batch.proprio).mean
-                metrics.update(mechanism.after_actor_forward(self, step))
-                metrics.update(mechanism.update(self, Encoded(h=h, trunk=z), batch, step))
-            critic_loss, critic_metrics = self.critic_loss(z, batch.action, batch.reward, batch.discount, next_h,
-                                                           step, batch.proprio, batch.next_proprio)
-            metrics.update(critic_metrics)
-            loss = self.add_objective_losses(critic_loss, Encoded(h=h, trunk=z), batch, step, metrics)
-        self.step_encoder_and_critic(loss)
+        actor_mean = None
 
-        metrics.update(self.update_actor(h.detach(), step, batch.proprio, actor_mean))
+        def critic_loss(encoded):
+            nonlocal actor_mean
+            with self.autocast():
+                with torch.no_grad():
+                    next_h = self.encoder(next_obs)
+                if mechanism is not None:
+                    # The actor update's forward, made before the critic step (which leaves the actor alone) so
+                    # that the mechanism can read it first; the std is not needed for the mean.
+                    with mechanism.actor_recording():
+                        actor_mean = self.actor(encoded.h.detach(), 1.0, batch.proprio).mean
+                    metrics.update(mechanism.after_actor_forward(self, step))
+                    metrics.update(mechanism.update(self, encoded, batch, step))
+                loss, critic_metrics = self.critic_loss(encoded.trunk, batch.action, batch.reward, batch.discount,
+                                                        next_h, step, batch.proprio, batch.next_proprio)
+            metrics.update(critic_metrics)
+            return loss
+
+        encoded = self.learn(lambda: self.encode(obs), critic_loss, batch, step, metrics)
+        metrics.update(self.update_actor(encoded.h.detach(), step, batch.proprio, actor_mean))
         self.soft_update_target()
         self.num_updates += 1
         return metrics
@@ -225,6 +238,8 @@ class CompiledUpdate:
       compiled function per objective, on the same h and z (their sum with the critic loss is one eager add each);
     * ``step_critic``: the encoder's, critic's and objectives' Adam steps, then the target EMA (it reads only the
       critic, which the actor step leaves alone, so it may come before the actor update);
+    * with an objective's own encoder step (``encoder_step`` after or before): ``encode``, the second encoding,
+      and ``step_objectives``, the representation Adam's and the objectives' steps, around the critic's;
     * ``actor_loss``: the actor loss and its metrics on sg h, the critic's parameters frozen for the call so the
       compiled backward computes the actor's gradients only (the eager update gets the same with ``inputs=``);
     * ``step_actor``: the actor's Adam step.
@@ -247,6 +262,9 @@ class CompiledUpdate:
         # Compiled as they are (under the autocast they run in), so ``step`` reaches them only as an argument.
         self.objective_losses = [torch.compile(objective.loss, mode=mode) for objective in agent.objectives]
         self.step_critic = torch.compile(self._step_critic, mode=mode)
+        if agent.encoder_step != "summed":  # the objectives' own encoder step: a second encoding, a second Adam step
+            self.encode_compiled = torch.compile(self._encode, mode=mode)
+            self.step_objectives = torch.compile(self._step_objectives, mode=mode)
         self.actor_loss = torch.compile(self._actor_loss, mode=mode)
         self.step_actor = torch.compile(self._step_actor, mode=mode)
 
@@ -278,19 +296,21 @@ class CompiledUpdate:
         if agent.augment:
             batch.obs, batch.next_obs = agent.shift(batch.obs), agent.shift(batch.next_obs)
         self.std.fill_(agent.std(step))
+        mode, metrics = agent.encoder_step, {}
 
-        loss, h, z, metrics = self.losses(batch, self.std, step)
-        encoded = Encoded(h=h, trunk=z)
-        with agent.autocast():
-            for objective_loss in self.objective_losses:
-                extra, objective_metrics = objective_loss(agent, encoded, batch, step)
-                loss = loss + extra
-                metrics.update(objective_metrics)
-        optimizers = [agent.encoder_opt, agent.critic_opt] + ([agent.objective_opt] if agent.objective_opt else [])
-        for optimizer in optimizers:
+        if mode == "before":
+            self.step_representation(self.objective_loss(self.encode(batch.obs), batch, step, metrics))
+        loss, h, z, pre_tanh, critic_metrics = self.losses(batch, self.std, step)
+        metrics.update(critic_metrics)
+        encoded = Encoded(h=h, trunk=z, pre_tanh=pre_tanh)
+        if mode == "summed" and len(agent.objectives):
+            loss = loss + self.objective_loss(encoded, batch, step, metrics)
+        for optimizer in agent.critic_step_optimizers():
             optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.step_critic()
+        if mode == "after":
+            self.step_representation(self.objective_loss(self.encode(batch.obs), batch, step, metrics))
 
         frozen = [p for p in agent.critic.parameters() if p.requires_grad]
         for p in frozen:
@@ -309,24 +329,52 @@ class CompiledUpdate:
             metrics = {key: value.clone() for key, value in metrics.items()}
         return metrics
 
+    def objective_loss(self, encoded, batch, step, metrics):
+        """``Backbone.objective_loss`` through each objective's compiled loss."""
+        loss = None
+        with self.agent.autocast():
+            for objective_loss in self.objective_losses:
+                extra, objective_metrics = objective_loss(self.agent, encoded, batch, step)
+                loss = extra if loss is None else loss + extra
+                metrics.update(objective_metrics)
+        return loss
+
+    def step_representation(self, loss):
+        """``Backbone.step_representation`` with the compiled Adam steps."""
+        agent = self.agent
+        for optimizer in [agent.representation_opt] + ([agent.objective_opt] if agent.objective_opt else []):
+            optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.step_objectives()
+
     def _losses(self, batch, std, step):
         agent = self.agent
+        encoded = agent.encode(batch.obs)
         with agent.autocast():
-            h = agent.encoder(batch.obs)
-            z = agent.critic.trunk(h)
             with torch.no_grad():
                 next_h = agent.encoder(batch.next_obs)
-            loss, metrics = agent.critic_loss(z, batch.action, batch.reward, batch.discount, next_h, step,
+            loss, metrics = agent.critic_loss(encoded.trunk, batch.action, batch.reward, batch.discount, next_h, step,
                                               batch.proprio, batch.next_proprio, std=std)
-        return loss, h, z, metrics
+        return loss, encoded.h, encoded.trunk, encoded.pre_tanh, metrics
+
+    def _encode(self, obs):
+        encoded = self.agent.encode(obs)
+        return encoded.h, encoded.trunk, encoded.pre_tanh
+
+    def encode(self, obs):
+        return Encoded(*self.encode_compiled(obs))
 
     def _step_critic(self):
         agent = self.agent
-        agent.encoder_opt.step()
-        agent.critic_opt.step()
+        for optimizer in agent.critic_step_optimizers():
+            optimizer.step()
+        agent.soft_update_target()
+
+    def _step_objectives(self):
+        agent = self.agent
+        agent.representation_opt.step()
         if agent.objective_opt is not None:
             agent.objective_opt.step()
-        agent.soft_update_target()
 
     def _actor_loss(self, h, std, proprio):
         loss, dist, action = self.agent.actor_loss(h, std, proprio)

@@ -11,9 +11,12 @@ On top of DBC's losses (srl/agents/dbc.py), with M = c_R / (2 (1 - c_T)) and pro
     r     <- r + w_IR min(1/2 mean_d (mu(z(s), a) - z(s'))_d^2, r_max)              before storage, every step
 
 On the SAC backbone the projection is part of the encoder, as in their code, so critic, actor and targets
-see the projected embedding. On the DrQ-v2 backbone it applies to the objective's latent only; the default
-latent is the critic trunk's tanh output, whose norm is at most sqrt(feature_dim) (7.1), so it binds only for
-radii below that or for ``kemertas.latent=encoder``. Their inverse-dynamics model keeps its own Adam setting
+see the projected embedding. On the DrQ-v2 backbone it applies to the objective's latent only: by default the
+critic trunk before its tanh (their encoder, DBC's, ends in LN(Linear(h)) with no tanh), which the ball can
+bound; ``kemertas_outside_ball`` logs the fraction of the batch it moved. The tanh trunk's latent has a norm
+of at most sqrt(feature_dim) (7.1), inside any radius from 7.1 up (50 at the defaults), so that combination is
+refused rather than left a silent no-op. Like DBC, their encoder steps a second time, after the critic
+(``kemertas.encoder_step=after``; RobustBisimulation agent/bisim_agent.py ``update``). Their inverse-dynamics model keeps its own Adam setting
 (lr 1e-4, weight decay 1e-5) as a parameter group of the objectives' optimiser.
 Not reproduced: the projection of the probabilistic model's samples (only its mean is projected), their
 psi-encoder and annealing variants of the intrinsic reward (off in their runs), and the broken
@@ -56,6 +59,13 @@ class KemertasObjective(DBCObjective):
     def embed(self, encoded):
         return self.project(super().embed(encoded))
 
+    def outside_ball(self, encoded):
+        """The fraction of the batch's latents the projection moves (the constraint binding), as a metric."""
+        if self.radius is None:
+            return {}
+        with torch.no_grad():
+            return {"kemertas_outside_ball": (super().embed(encoded).norm(dim=-1) > self.radius).float().mean()}
+
     def predict(self, z, action):
         mu, sigma = super().predict(z, action)
         return self.project(mu), sigma
@@ -79,6 +89,7 @@ class KemertasObjective(DBCObjective):
     def loss(self, agent, encoded, batch, step):
         loss, metrics = super().loss(agent, encoded, batch, step)
         metrics["kemertas_loss"] = metrics.pop("dbc_loss")
+        metrics.update(self.outside_ball(encoded))
         if self.inverse is not None:
             z = self.embed(encoded)
             next_z = self.project(self.latent.encode(agent, batch.window_obs[:, 0]).float())

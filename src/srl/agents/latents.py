@@ -1,19 +1,28 @@
 """Which representation a bisimulation objective shapes (spec/algorithms.md 8.3, ambiguity 8).
 
-* ``trunk`` (default): z = trunk_Q(E(s)), the critic's 50-d Linear -> LayerNorm -> tanh, the DrQ-v2
-  analogue of DBC's critic-encoder embedding; the objective's gradient reaches encoder and critic trunk.
+* ``trunk`` (SRL's default): z = trunk_Q(E(s)), the critic's 50-d Linear -> LayerNorm -> tanh; the objective's
+  gradient reaches encoder and critic trunk.
+* ``pretanh`` (DBC's and Kemertas et al.'s default): the same trunk's LayerNorm output before its tanh,
+  LN(W E(s)). It is what DBC's encoder ends in (deep_bisim4control encoder.py, ``PixelEncoder.forward``:
+  ``self.ln(self.fc(h))``, no tanh), and DBC's targets (reward gaps plus gamma times model distances) are not
+  bounded by the 1.5 per dimension a smooth-L1 between tanh units can reach. On the SAC backbone, whose
+  encoder ends in that LayerNorm itself, ``trunk`` and ``pretanh`` are both the encoder's output.
 * ``head``: the objective's own Linear -> LayerNorm -> tanh on E(s); the critic trunk is left alone.
 * ``encoder``: z = E(s) itself (39200-d on pixels, which makes the latent model large).
+
+An objective that reads the trunk logs ``trunk_saturation``, the fraction of the critic trunk's tanh units
+with |z| > 0.99 on the batch: where tanh saturates, its gradient (1 - z^2) vanishes.
 """
 
 import torch
 import torch.nn as nn
 
 from srl.data.augment import random_shift
-from srl.nets.actor_critic import trunk
+from srl.nets.actor_critic import pre_tanh, trunk
 from srl.nets.init import weight_init
 
-LATENTS = ("trunk", "head", "encoder")
+LATENTS = ("trunk", "pretanh", "head", "encoder")
+SATURATED = 0.99  # |tanh| above this: the unit passes less than 2% of its gradient
 
 # Left out of torch.compile (a graph break in a compiled update): DrQ's shift stays eager, as the brief of the
 # compiled update has it, and its CPU crop reads the shifts as Python ints, which Dynamo would specialise on.
@@ -35,9 +44,19 @@ class LatentSpace(nn.Module):
         """z of the batch, with gradient, as fp32 (the distances are sums of many small squares)."""
         if self.kind == "trunk":
             return encoded.trunk.float()
+        if self.kind == "pretanh":
+            return encoded.pre_tanh.float()
         if self.kind == "head":
             return self.head(encoded.h).float()
         return encoded.h.float()
+
+    @torch.no_grad()
+    def saturation(self, encoded):
+        """{"trunk_saturation": fraction of the trunk's tanh units at |z| > 0.99} when this latent is the trunk's
+        (before or after its tanh) and the trunk ends in a tanh (DrQ-v2's; SAC's has none), else {}."""
+        if self.kind not in ("trunk", "pretanh") or encoded.pre_tanh is encoded.trunk:
+            return {}
+        return {"trunk_saturation": (encoded.trunk.detach().abs() > SATURATED).float().mean()}
 
     @torch.no_grad()
     def frozen(self, agent, obs, augment=True):
@@ -52,6 +71,8 @@ class LatentSpace(nn.Module):
         h = agent.encoder(obs)
         if self.kind == "trunk":
             h = agent.critic.trunk(h)
+        elif self.kind == "pretanh":
+            h = pre_tanh(agent.critic.trunk, h)
         elif self.kind == "head":
             h = self.head(h)
         return h.float()

@@ -1,9 +1,18 @@
 """The plug-in point of the backbone: representation objectives.
 
 An objective adds a loss to the encoder's update. It sees the augmented batch, the encoder output and
-the critic trunk's output on it (both with gradient, computed once per update and shared with the critic
-loss), and the agent (for its encoder and trunk under no_grad). It owns whatever parameters it needs; the
-agent gives them one Adam optimiser and steps it with the encoder's, after one backward of the sum.
+the critic trunk's output on it (with gradient), and the agent (for its encoder and trunk under no_grad). It
+owns whatever parameters it needs; the agent gives them one Adam optimiser.
+
+Where its encoder step goes is ``encoder_step`` (each method's config section sets it):
+
+* ``summed``: its loss joins the critic's in one backward, and one Adam step moves the encoder (SRL's default;
+  the encoding is shared with the critic loss, computed once);
+* ``after``: the critic steps first (its Adam moving encoder and trunk); then the encoding is computed again
+  with the updated encoder, and the objective's loss alone steps encoder and trunk through an Adam of their
+  own, with moments kept apart from the critic's (DBC's ``encoder_optimizer``, deep_bisim4control
+  agent/bisim_agent.py ``update``, and Kemertas et al.'s, RobustBisimulation agent/bisim_agent.py);
+* ``before``: the same two steps the other way round, the objective's first (Algorithm 1's line order).
 
 ``window`` asks the replay buffer for that many future actions and rewards (SRL's T-step target, DBC's
 one-step model); ``window_obs`` for the stacked observations of the first that many of those steps.
@@ -11,15 +20,20 @@ one-step model); ``window_obs`` for the stacked observations of the first that m
 
 import abc
 from dataclasses import dataclass
+from typing import Optional
 
 import torch
 import torch.nn as nn
+
+
+ENCODER_STEPS = ("summed", "after", "before")
 
 
 @dataclass
 class Encoded:
     h: torch.Tensor  # E_omega(aug s_t), with gradient
     trunk: torch.Tensor  # the critic's trunk (Linear -> LayerNorm -> tanh) on h, with gradient
+    pre_tanh: Optional[torch.Tensor] = None  # the trunk before its tanh; the trunk itself where it has none
 
 
 class Objective(nn.Module, metaclass=abc.ABCMeta):
@@ -28,6 +42,7 @@ class Objective(nn.Module, metaclass=abc.ABCMeta):
     window_obs = 0
 
     gives_reward_bonus = False  # True: the trainer adds reward_bonus to each reward before storing it
+    encoder_step = "summed"  # see the module's docstring
 
     @abc.abstractmethod
     def loss(self, agent, encoded, batch, step):

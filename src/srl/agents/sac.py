@@ -7,21 +7,26 @@ Per update, on a batch (s_t, a_t, R_t, Gamma_t, s_{t+n}) with no augmentation:
     a' ~ pi(.|z') = tanh(N(mu, sigma)),  log pi with the tanh correction (srl/nets/squashed_normal.py)
     y   = R_t + Gamma_t ( min_k Qbar_k(zbar', a') - alpha log pi(a'|z') )
     L_Q = (Q_1(z, a_t) - y)^2 + (Q_2(z, a_t) - y)^2      -> encoder and critic (and the objectives, one backward)
-    every actor_update_freq updates, on sg z:
+    every actor_update_freq env steps (sac.cadence=updates: updates), on sg E(s_t) after the encoder steps:
     L_pi    = mean( alpha log pi(a|z) - min_k Q_k(z, a) ),  a ~ pi(.|z)       -> actor only
     L_alpha = mean( alpha (-log pi(a|z) - H_target) ),  H_target = -|A|        -> log alpha only
-    every target_update_freq updates: Qbar <- EMA(Q, critic_target_tau), Ebar <- EMA(E, sac.encoder_tau)
+    every target_update_freq env steps: Qbar <- EMA(Q, critic_target_tau), Ebar <- EMA(E, sac.encoder_tau)
 
 The encoder is Kemertas et al.'s MLP on states (Linear-LeakyReLU x 2, Linear: 50-d) and DBC's on pixels
 (DrQ-v2's convs, then Linear-LayerNorm to 50-d), projected onto a ball with ``agent=kemertas
 kemertas.max_norm=true`` as in their code. The critic's trunk is the identity: the encoder's
 output is the latent objectives shape. After the seed phase comes a burst of as many updates as seed steps
-(``sac.burst``), then one update every ``update_every_steps``. Deviation: the actor and target cadences
-count updates, where DBC's code counts environment steps (which in its burst updates the actor every time).
-Also different from DBC on pixels: its actor has a Linear-LayerNorm head of its own over the shared convs
-(here actor and critic share the whole encoder, as Kemertas' MLP encoders do), it takes a second encoder
-step for the bisimulation losses (here one backward), and its convs see obs / 255 without the -0.5 shift.
-The pendulum's log pi is that of the normalised action in [-1, 1] (theirs of the torque: -log 2 per step).
+(``sac.burst``), then one update every ``update_every_steps``.
+
+As in their code (deep_bisim4control and RobustBisimulation, agent/bisim_agent.py and train.py): the actor and
+target cadences count environment steps (``sac.cadence``), so the burst, whose updates all happen at step
+init_steps, steps the actor and the targets every update; the actor reads the encoder after the critic's and
+the objectives' encoder steps (``sac.fresh_actor_latent``); an objective steps the encoder a second time,
+after the critic (its ``encoder_step``); log pi carries their capped tanh correction (``sac.log_det``) and is
+that of the action on the environment's scale (``sac.action_scale``: the pendulum's torques of [-2, 2] add
+-log 2 per action dimension, which moves the entropy the temperature steers to). Different from DBC on pixels,
+by choice: its actor has a Linear-LayerNorm head of its own over the shared convs (here actor and critic share
+the whole encoder, as Kemertas' MLP encoders do), and its convs see obs / 255 without the -0.5 shift.
 """
 
 import copy
@@ -64,14 +69,15 @@ class SACEncoder(nn.Module):
 
 
 class SACActor(nn.Module):
-    def __init__(self, feature_dim, action_dim, hidden_dim):
+    def __init__(self, feature_dim, action_dim, hidden_dim, log_det="exact"):
         super().__init__()
         self.policy = mlp(feature_dim, hidden_dim, 2 * action_dim)
+        self.log_det = log_det
         self.apply(weight_init)
 
     def forward(self, z):
         mean, raw_log_std = self.policy(z).chunk(2, dim=-1)
-        return SquashedNormal(mean, bounded_log_std(raw_log_std))
+        return SquashedNormal(mean, bounded_log_std(raw_log_std), log_det=self.log_det)
 
 
 class SACCritic(nn.Module):
@@ -101,9 +107,12 @@ class SACAgent(Backbone):
         self.tau, self.encoder_tau = cfg.critic_target_tau, sac.encoder_tau
         self.actor_update_freq, self.target_update_freq = sac.actor_update_freq, sac.target_update_freq
         self.burst = sac.burst
+        self.cadence, self.fresh_actor_latent = sac.cadence, sac.fresh_actor_latent
         self.encoder = SACEncoder(obs_shape, obs_dtype, cfg.feature_dim, cfg.channels_last, max_norm).to(self.device)
         self.encoder_target = copy.deepcopy(self.encoder).requires_grad_(False)
-        self.actor = SACActor(cfg.feature_dim, action_dim, cfg.hidden_dim).to(self.device)
+        self.actor = SACActor(cfg.feature_dim, action_dim, cfg.hidden_dim, sac.log_det).to(self.device)
+        # log pi of the action on the environment's scale (their pendulum's torque): -|A| log scale.
+        self.log_prob_offset = action_dim * math.log(sac.action_scale)
         self.critic = SACCritic(cfg.feature_dim, action_dim, cfg.hidden_dim).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.temperature = Temperature(sac.init_temperature).to(self.device)
@@ -117,6 +126,7 @@ class SACAgent(Backbone):
         self.alpha_opt = torch.optim.Adam(self.temperature.parameters(), lr=sac.alpha_lr,
                                           betas=(sac.alpha_beta, 0.999))
         self.objective_opt = self.objective_optimizer(cfg.lr)
+        self.representation_opt = self.representation_optimizer(cfg.lr)
         self.num_updates = 0
 
     @property
@@ -133,6 +143,8 @@ class SACAgent(Backbone):
                       "alpha_opt": self.alpha_opt}
         if self.objective_opt is not None:
             optimizers["objective_opt"] = self.objective_opt
+        if self.representation_opt is not None:
+            optimizers["representation_opt"] = self.representation_opt
         return optimizers
 
     def updates_at(self, step, seed_steps, every):
@@ -154,28 +166,46 @@ class SACAgent(Backbone):
     # --- learning ---
     def update(self, batch, step):
         batch = batch.to(self.device)
-        z = self.encoder(batch.obs)
-        with torch.no_grad():
-            next_action, next_log_prob = self.actor(self.encoder(batch.next_obs)).rsample()
-            target_q1, target_q2 = self.critic_target(self.encoder_target(batch.next_obs), next_action)
-            next_value = torch.min(target_q1, target_q2) - self.alpha * next_log_prob
-            target_q = batch.reward + batch.discount * next_value
-        q1, q2 = self.critic(z, batch.action)
-        loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
-        metrics = {"critic_loss": loss.detach(), "critic_q1": q1.detach().mean(), "critic_q2": q2.detach().mean(),
-                   "critic_target_q": target_q.mean(), "batch_reward": batch.reward.mean()}
-        loss = self.add_objective_losses(loss, Encoded(h=z, trunk=z), batch, step, metrics)
-        self.step_encoder_and_critic(loss)
+        metrics = {}
 
-        if self.num_updates % self.actor_update_freq == 0:
-            metrics.update(self.update_actor_and_alpha(z.detach()))
-        if self.num_updates % self.target_update_freq == 0:
+        def encode():
+            z = self.encoder(batch.obs)
+            return Encoded(h=z, trunk=z, pre_tanh=z)  # the critic's trunk is the identity: no tanh to undo
+
+        def critic_loss(encoded):
+            with torch.no_grad():
+                next_action, next_log_prob = self.sample(self.encoder(batch.next_obs))
+                target_q1, target_q2 = self.critic_target(self.encoder_target(batch.next_obs), next_action)
+                next_value = torch.min(target_q1, target_q2) - self.alpha * next_log_prob
+                target_q = batch.reward + batch.discount * next_value
+            q1, q2 = self.critic(encoded.trunk, batch.action)
+            loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
+            metrics.update({"critic_loss": loss.detach(), "critic_q1": q1.detach().mean(),
+                            "critic_q2": q2.detach().mean(), "critic_target_q": target_q.mean(),
+                            "batch_reward": batch.reward.mean()})
+            return loss
+
+        encoded = self.learn(encode, critic_loss, batch, step, metrics)
+        count = step if self.cadence == "env_steps" else self.num_updates
+        if count % self.actor_update_freq == 0:
+            if self.fresh_actor_latent:  # DBC's and Kemertas': the actor reads the encoder after its steps
+                with torch.no_grad():
+                    z = self.encoder(batch.obs)
+            else:
+                z = encoded.h.detach()
+            metrics.update(self.update_actor_and_alpha(z))
+        if count % self.target_update_freq == 0:
             self.soft_update_targets()
         self.num_updates += 1
         return metrics
 
-    def update_actor_and_alpha(self, z):
+    def sample(self, z):
+        """a ~ pi(.|z) and log pi(a|z) on the environment's action scale."""
         action, log_prob = self.actor(z).rsample()
+        return action, log_prob - self.log_prob_offset
+
+    def update_actor_and_alpha(self, z):
+        action, log_prob = self.sample(z)
         q1, q2 = self.critic(z, action)
         actor_loss = (self.alpha.detach() * log_prob - torch.min(q1, q2)).mean()
         self.actor_opt.zero_grad(set_to_none=True)

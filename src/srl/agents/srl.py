@@ -34,6 +34,7 @@ class SRLObjective(Objective):
         self.distance, self.target_mode, self.eps_mode = srl.distance, srl.target, srl.eps_mode
         self.fixed_sigma, self.model_rows = srl.fixed_sigma, srl.model_batch_size
         self.latent = LatentSpace(srl.latent, repr_dim, cfg.feature_dim)
+        self.encoder_step = srl.encoder_step
         self.model = LatentModel(self.latent.dim, action_dim, srl.model_hidden_dim,
                                  probabilistic=srl.model == "probabilistic")
         self.noise = None if srl.eps_mode == "fixed" else NoiseNetwork(self.latent.dim, srl.noise_hidden_dim)
@@ -45,6 +46,7 @@ class SRLObjective(Objective):
         model_loss, model_metrics = self.model_loss(agent, z.detach(), batch)
         loss = self.coef * bisim_loss + model_loss
         metrics.update(model_metrics)
+        metrics.update(self.latent.saturation(encoded))
         if self.eps_mode == "nll":
             noise_loss = self.noise_nll(z.detach(), perm, batch)
             loss = loss + noise_loss

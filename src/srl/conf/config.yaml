@@ -62,6 +62,7 @@ srl:
   mu_c: 0.5
   c1: 0.1
   latent: trunk
+  encoder_step: summed
   distance: l2
   target: unrolled
   eps_mode: joint
@@ -72,7 +73,8 @@ srl:
   model_batch_size: 64
 dbc:
   coef: 0.5
-  latent: trunk
+  latent: pretanh
+  encoder_step: after
   distance: huber_elementwise
   model: probabilistic
   model_hidden_dim: 512
@@ -96,7 +98,8 @@ kemertas:
   coef: 0.5
   c_r: 1.0
   c_t: null
-  latent: trunk
+  latent: pretanh
+  encoder_step: after
   distance: huber_elementwise
   model: deterministic
   model_hidden_dim: 512
@@ -113,3 +116,7 @@ sac:
   target_update_freq: 2
   encoder_tau: 0.005
   burst: true
+  cadence: env_steps
+  fresh_actor_latent: true
+  action_scale: 1.0
+  log_det: capped

@@ -16,6 +16,21 @@ def trunk(repr_dim, feature_dim):
     return nn.Sequential(nn.Linear(repr_dim, feature_dim), nn.LayerNorm(feature_dim), nn.Tanh())
 
 
+def pre_tanh(trunk_module, h):
+    """The trunk's output before its final tanh, LN(W h); a trunk without one (SAC's identity) gives its output."""
+    if isinstance(trunk_module, nn.Sequential) and isinstance(trunk_module[-1], nn.Tanh):
+        return trunk_module[:-1](h)
+    return trunk_module(h)
+
+
+def trunk_forward(trunk_module, h):
+    """(pre-tanh, output) of the trunk on h, computed once: the same ops, in the same order, as the trunk's call."""
+    pre = pre_tanh(trunk_module, h)
+    if isinstance(trunk_module, nn.Sequential) and isinstance(trunk_module[-1], nn.Tanh):
+        return pre, trunk_module[-1](pre)
+    return pre, pre
+
+
 def mlp(in_dim, hidden_dim, out_dim):
     return nn.Sequential(nn.Linear(in_dim, hidden_dim), nn.ReLU(inplace=True),
                          nn.Linear(hidden_dim, hidden_dim), nn.ReLU(inplace=True),

@@ -5,9 +5,9 @@ Kemertas et al. use it, with the action scaled to [-scale, scale] (their pendulu
     log pi(a) = sum_d [ log N(u_d; mu_d, sigma_d) - log(scale (1 - tanh(u_d)^2)) ]
     log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u))        (exact, and finite for any u)
 
-DBC's code writes the correction as log(relu(1 - a^2) + 1e-6), which saturates at |u| > ~7; the identity
-above is the same function where that one is accurate. Groundwork for the SAC backbone of the baselines
-issue: not used by any agent yet.
+DBC's and Kemertas et al.'s code writes the correction as log(relu(1 - a^2) + 1e-6) (``log_det="capped"``),
+which stops at log(1e-6) = -13.8 for |u| > ~7; the identity above (``log_det="exact"``) is the same function
+where that one is accurate. The SAC backbone (srl/agents/sac.py) uses it, capped by default as they do.
 """
 
 import math
@@ -23,11 +23,17 @@ def bounded_log_std(raw, bounds=LOG_STD_BOUNDS):
     return low + 0.5 * (high - low) * (torch.tanh(raw) + 1.0)
 
 
+LOG_DETS = ("exact", "capped")
+
+
 class SquashedNormal:
-    def __init__(self, mean, log_std, scale=1.0):
+    def __init__(self, mean, log_std, scale=1.0, log_det="exact"):
+        if log_det not in LOG_DETS:
+            raise ValueError(f"log_det={log_det!r} is not one of {', '.join(LOG_DETS)}")
         self.mean = mean
         self.log_std = log_std
         self.scale = scale
+        self.capped = log_det == "capped"
 
     @property
     def mode(self):
@@ -46,5 +52,8 @@ class SquashedNormal:
 
     def _log_prob(self, u, noise):
         gaussian = -0.5 * noise.pow(2) - self.log_std - 0.5 * math.log(2 * math.pi)
-        log_det = 2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u)) + math.log(self.scale)
+        if self.capped:
+            log_det = torch.log(F.relu(1.0 - torch.tanh(u).pow(2)) + 1e-6) + math.log(self.scale)
+        else:
+            log_det = 2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u)) + math.log(self.scale)
         return (gaussian - log_det).sum(-1, keepdim=True)
