@@ -77,9 +77,10 @@ def update(agent, b, step):
     return agent.update(b, step)
 
 
-@pytest.mark.parametrize("name", ["drqv2", "srl"])
-def test_the_compiled_update_agrees_with_the_eager_one(name):
-    schedule = ["stddev_schedule=linear(1.0,0.1,20)"]  # the std changes at every update
+@pytest.mark.parametrize("name, extra", [("drqv2", []), ("srl", []), ("dbc", []),  # DBC: its own step, after
+                                         ("srl", ["srl.encoder_step=before"])])
+def test_the_compiled_update_agrees_with_the_eager_one(name, extra):
+    schedule = ["stddev_schedule=linear(1.0,0.1,20)", *extra]  # the std changes at every update
     eager, compiled = make(name, False, schedule), make(name, True, schedule)
     assert eager.compiled is None and compiled.compiled is not None
     frames_after_warmup = None
