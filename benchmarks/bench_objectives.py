@@ -6,7 +6,9 @@ Each agent is built by ``srl.agents.make_agent`` from its ``agent=`` config (Tab
 on the same random batch of uint8 9x84x84 frames with a T-step window (actions, rewards, the stacked next
 observation), as the trainer samples it. Rounds interleave the agents; the best of ``--repeats``
 rounds is kept (the median is printed too) and each objective is reported as a ratio to DrQ-v2.
-Extra options are passed on as overrides, e.g. ``srl.model_batch_size=0`` or ``srl.latent=head``.
+Extra options are passed on as overrides, e.g. ``srl.model_batch_size=0`` or ``srl.latent=head``. Each
+objective is also timed with its other encoder steps (``encoder_step``): a step of its own after or before the
+critic's costs a second encoder forward and backward.
 
 Targets: SRL <= 1.15x DrQ-v2 (the pairs reuse the batch's latents; the latent model and f_theta are small MLPs;
 the only extra encoder work is the no-grad pass over the latent model's srl.model_batch_size next frames);
@@ -26,7 +28,11 @@ from srl.data.replay import Batch
 OBS_SHAPE = (9, 84, 84)
 ACTION_DIM = 6
 STEP = 10_000_002  # past the stddev schedule, and not a perturbation step of DrM
-AGENTS = ("drqv2", "srl", "dbc", "drm", "kemertas")
+# Each method at its defaults, and the objectives with their other encoder steps (srl/agents/objective.py):
+# summed with the critic's (one backward), or a second step with an Adam of its own, after or before it.
+VARIANTS = {"drqv2": [], "srl": [], "srl after": ["srl.encoder_step=after"],
+            "srl before": ["srl.encoder_step=before"], "dbc": [], "dbc summed": ["dbc.encoder_step=summed"],
+            "drm": [], "kemertas": [], "kemertas summed": ["kemertas.encoder_step=summed"]}
 
 
 def make_batch(batch_size, window, generator):
@@ -58,10 +64,10 @@ def main():
     args = parser.parse_args()
 
     agents = {}
-    for name in AGENTS:
+    for name, variant in VARIANTS.items():
         torch.manual_seed(0)
-        cfg = load_config([f"agent={name}", f"precision={args.precision}", f"batch_size={args.batch_size}",
-                           *args.overrides])
+        cfg = load_config([f"agent={name.split()[0]}", f"precision={args.precision}", f"batch_size={args.batch_size}",
+                           *variant, *args.overrides])
         agents[name] = make_agent(cfg, OBS_SHAPE, torch.uint8, ACTION_DIM, "cpu")
     window = max(agent.window for agent in agents.values())
     batch = make_batch(args.batch_size, window, torch.Generator().manual_seed(0))
@@ -69,7 +75,7 @@ def main():
         for _ in range(args.warmup):
             agent.update(batch, STEP)
 
-    times = {name: [] for name in AGENTS}
+    times = {name: [] for name in agents}
     for _ in range(args.repeats):
         for name, agent in agents.items():
             times[name].append(timed_update(agent, batch))
@@ -79,10 +85,11 @@ def main():
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; batch {args.batch_size}, obs "
           f"{'x'.join(map(str, OBS_SHAPE))} uint8, {args.precision}, best of {args.repeats} interleaved rounds"
           + (f"; overrides: {' '.join(args.overrides)}" if args.overrides else ""))
-    print(f"{'update':<10}{'best ms':>10}{'median ms':>11}{'/ drqv2':>10}{'target':>9}")
+    print(f"{'update':<17}{'encoder step':<14}{'best ms':>10}{'median ms':>11}{'/ drqv2':>10}{'target':>9}")
     targets = {"srl": "<= 1.15", "drm": "<= 1.1"}
-    for name in AGENTS:
-        print(f"{name:<10}{best[name] * 1e3:>10.1f}{median[name] * 1e3:>11.1f}{best[name] / best['drqv2']:>10.3f}"
+    for name, agent in agents.items():
+        step = agent.encoder_step if len(agent.objectives) else "-"
+        print(f"{name:<17}{step:<14}{best[name] * 1e3:>10.1f}{median[name] * 1e3:>11.1f}{best[name] / best['drqv2']:>10.3f}"
               f"{targets.get(name, ''):>9}")
 
 

@@ -96,8 +96,11 @@ def test_the_compiled_update_agrees_with_the_eager_one(name, extra):
     assert (compiled_frames(), graph_count()) == frames_after_warmup, "a later update recompiled"
     for module in MODULES:
         for (key, p), q in zip(getattr(eager, module).named_parameters(), getattr(compiled, module).parameters()):
-            # Per tensor: Adam's normalised step amplifies 1e-7 gradient differences on near-zero gradients.
-            assert ((p - q).norm() / p.norm()).item() < 1e-5, f"{module}.{key}"
+            # Per tensor: Adam's normalised step amplifies 1e-7 gradient differences on near-zero gradients. A bias
+            # that starts at zero has a norm of a few steps, and an objective's own encoder step (DBC) gives it two
+            # normalised steps an update: there, within 1% of one Adam step (lr 1e-4) is the same update.
+            close = ((p - q).norm() / p.norm()).item() < 1e-5 or (p - q).abs().max().item() < 1e-6
+            assert close, f"{module}.{key}"
     assert compiled.num_updates == eager.num_updates == 5
     for name, opt in eager.optimizers().items():
         steps = [float(s["step"]) for s in opt.state.values()]

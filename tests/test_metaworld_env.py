@@ -16,6 +16,8 @@ from PIL import Image
 pytest.importorskip("metaworld")
 
 from srl.envs.metaworld import TASKS, MetaWorldEnv, is_known  # noqa: E402  (chooses the GL backend first)
+from srl.config import load_config  # noqa: E402
+from srl.errors import UserError  # noqa: E402
 
 import mujoco  # noqa: E402, I001
 
@@ -145,8 +147,8 @@ def test_max_episode_frames_shortens_episodes():
 
 
 def test_sparse_reward_is_the_success_flag():
-    # The scripted expert solves pick-place (seed 0) at its 59th step (spec envs.md 2: t=58 from 0).
-    env = MetaWorldEnv("pick-place", seed=0, obs="states", action_repeat=1, reward="sparse")
+    # The scripted expert solves pick-place (seed 0, MT1's first draw) at its 59th step (t=58 from 0).
+    env = MetaWorldEnv("pick-place", seed=0, obs="states", action_repeat=1, reward="sparse", goals="mt1")
     act = expert("pick-place")
     obs, _ = env.reset()
     rewards, successes = [], []
@@ -202,15 +204,16 @@ def _episode(env, seed, steps=25):
     return [obs] + [step[0] for step in run(env, actions)]
 
 
-def test_seeds_repeat_and_each_reset_draws_a_task():
-    a = MetaWorldEnv("pick-place", seed=3, obs="states", max_episode_frames=50)
-    b = MetaWorldEnv("pick-place", seed=3, obs="states", max_episode_frames=50)
-    c = MetaWorldEnv("pick-place", seed=4, obs="states", max_episode_frames=50)
+@pytest.mark.parametrize("goals", ["fresh", "mt1"])
+def test_seeds_repeat_and_each_reset_draws_a_task(goals):
+    a = MetaWorldEnv("pick-place", seed=3, obs="states", max_episode_frames=50, goals=goals)
+    b = MetaWorldEnv("pick-place", seed=3, obs="states", max_episode_frames=50, goals=goals)
+    c = MetaWorldEnv("pick-place", seed=4, obs="states", max_episode_frames=50, goals=goals)
     episodes_a = [_episode(a, k) for k in range(4)]
     episodes_b = [_episode(b, k) for k in range(4)]
     assert all(np.array_equal(x, y) for ea, eb in zip(episodes_a, episodes_b) for x, y in zip(ea, eb))
     assert not np.array_equal(_episode(c, 0)[0], episodes_a[0][0])
-    # MT1 picks one of its 50 object/goal configurations on every reset.
+    # Each reset draws new positions (fresh) or picks one of MT1's 50 configurations (mt1).
     assert len({tuple(episode[0][36:39]) for episode in episodes_a}) > 1
     assert len({tuple(episode[0][4:7]) for episode in episodes_a}) > 1
     # reset(seed=...) reseeds the choice among the (seed-fixed) 50 configurations.
@@ -220,8 +223,32 @@ def test_seeds_repeat_and_each_reset_draws_a_task():
         env.close()
 
 
-def test_rng_state_replays_the_next_episode_through_a_checkpoint():
-    env = MetaWorldEnv("pick-place", seed=5, obs="states", max_episode_frames=50)
+def _goals(env, resets):
+    return [tuple(np.round(env.reset()[0][36:39], 6)) for _ in range(resets)]
+
+
+def test_fresh_goals_are_new_on_every_reset_where_mt1_draws_from_its_pool_of_50():
+    """DrM's protocol (_freeze_rand_vec = False): 200 resets give 200 goals, none from MT1's pool; MT1's give
+    at most 50. The default is DrM's, for every MetaWorld task."""
+    fresh = MetaWorldEnv("pick-place", seed=2, obs="states", max_episode_frames=10)
+    mt1 = MetaWorldEnv("pick-place", seed=2, obs="states", max_episode_frames=10, goals="mt1")
+    fresh_goals, pool = _goals(fresh, 200), set(_goals(mt1, 300))
+    assert len(set(fresh_goals)) == 200 and len(pool) <= 50
+    assert not set(fresh_goals) & pool
+    # Drawn from the task's random-reset space: the goal stays inside the bounds MetaWorld samples from.
+    space = fresh._env.unwrapped._random_reset_space
+    assert fresh._env.unwrapped._last_rand_vec.shape == space.low.shape
+    assert np.all(fresh._env.unwrapped._last_rand_vec >= space.low) and np.all(fresh._env.unwrapped._last_rand_vec
+                                                                             <= space.high)
+    assert load_config(["task=metaworld/soccer"]).metaworld_goals == "fresh"
+    with pytest.raises(UserError, match="metaworld_goals=mt1 applies to the metaworld suite only"):
+        load_config(["task=dmc/walker_walk", "metaworld_goals=mt1"])
+    fresh.close(), mt1.close()
+
+
+@pytest.mark.parametrize("goals", ["fresh", "mt1"])
+def test_rng_state_replays_the_next_episode_through_a_checkpoint(goals):
+    env = MetaWorldEnv("pick-place", seed=5, obs="states", max_episode_frames=50, goals=goals)
     _episode(env, 0)
     buffer = io.BytesIO()
     torch.save({"env": env.get_rng_state()}, buffer)  # as the trainer's checkpoint stores it
@@ -232,7 +259,7 @@ def test_rng_state_replays_the_next_episode_through_a_checkpoint():
     env.set_rng_state(state)
     assert all(np.array_equal(x, y) for x, y in zip(_episode(env, 1), expected[0]))
     # A fresh env of the same seed (whose generators have moved on) resumes at the same point too.
-    fresh = MetaWorldEnv("pick-place", seed=5, obs="states", max_episode_frames=50)
+    fresh = MetaWorldEnv("pick-place", seed=5, obs="states", max_episode_frames=50, goals=goals)
     _episode(fresh, 7), _episode(fresh, 8), _episode(fresh, 9)
     fresh.set_rng_state(state)
     replay = [_episode(fresh, 1), _episode(fresh, 2)]

@@ -156,6 +156,9 @@ class Config:
     # the success flag; Adroit: the Sparse-v1 tasks, +10 on success else -0.1) or dense_raw (Adroit as shipped).
     camera: str = ""
     reward: str = "dense"
+    # MetaWorld's object and goal positions: fresh, a new draw on every reset (DrM's metaworld_env.py,
+    # _freeze_rand_vec = False), or mt1, one of MT1's 50 fixed configurations per reset.
+    metaworld_goals: str = "fresh"
     # Adroit: fuse the 24-d hand joint positions into actor and critic as DrM does (ambiguity 20; the adroit
     # presets set it); false trains on pixels alone. Other suites have no proprioception to fuse.
     proprio: bool = False
@@ -211,6 +214,7 @@ class Config:
 _CHOICES = {
     "obs": ("pixels", "states"),
     "precision": ("fp32", "bf16"),
+    "metaworld_goals": ("fresh", "mt1"),
     "srl.latent": ("trunk", "pretanh", "head", "encoder"),
     "srl.encoder_step": ("summed", "after", "before"),
     "dbc.encoder_step": ("summed", "after", "before"),
@@ -338,6 +342,9 @@ def _validate_robotics(cfg):
     suite = cfg.task_name.partition("/")[0]
     if cfg.reward not in ("dense", "sparse", "dense_raw"):
         raise UserError(f"reward={cfg.reward} is not one of dense, sparse, dense_raw")
+    if suite != "metaworld" and cfg.metaworld_goals != "fresh":
+        raise UserError(f"metaworld_goals={cfg.metaworld_goals} applies to the metaworld suite only: drop it for "
+                        f"{cfg.task_name}")
     if suite not in ("metaworld", "adroit"):
         for key, default in (("camera", ""), ("reward", "dense")):
             if cfg[key] != default:

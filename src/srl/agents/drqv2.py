@@ -239,7 +239,8 @@ class CompiledUpdate:
     * ``step_critic``: the encoder's, critic's and objectives' Adam steps, then the target EMA (it reads only the
       critic, which the actor step leaves alone, so it may come before the actor update);
     * with an objective's own encoder step (``encoder_step`` after or before): ``encode``, the second encoding,
-      and ``step_objectives``, the representation Adam's and the objectives' steps, around the critic's;
+      and ``step_objectives``, the representation Adam's and the objectives' steps, around the critic's; after
+      the critic's, they move the critic's trunk, so the target EMA follows them;
     * ``actor_loss``: the actor loss and its metrics on sg h, the critic's parameters frozen for the call so the
       compiled backward computes the actor's gradients only (the eager update gets the same with ``inputs=``);
     * ``step_actor``: the actor's Adam step.
@@ -368,13 +369,16 @@ class CompiledUpdate:
         agent = self.agent
         for optimizer in agent.critic_step_optimizers():
             optimizer.step()
-        agent.soft_update_target()
+        if agent.encoder_step != "after":  # the target EMA reads the trunk, which an objective's later step moves
+            agent.soft_update_target()
 
     def _step_objectives(self):
         agent = self.agent
         agent.representation_opt.step()
         if agent.objective_opt is not None:
             agent.objective_opt.step()
+        if agent.encoder_step == "after":
+            agent.soft_update_target()
 
     def _actor_loss(self, h, std, proprio):
         loss, dist, action = self.agent.actor_loss(h, std, proprio)

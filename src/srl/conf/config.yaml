@@ -23,6 +23,7 @@ noise_dims: 1
 eval_sparse: false
 camera: ''
 reward: dense
+metaworld_goals: fresh
 proprio: false
 
 num_seed_frames: 4000

@@ -45,6 +45,8 @@ def make_env(cfg, seed, evaluation=False, process=None):
         kwargs = dict(obs=cfg.obs, action_repeat=cfg.action_repeat, image_size=cfg.image_size,
                       max_episode_frames=cfg.max_episode_frames, fast_render=cfg.fast_render, msaa=cfg.msaa,
                       camera=cfg.camera or camera, reward=cfg.reward)
+        if suite == "metaworld":
+            kwargs["goals"] = cfg.metaworld_goals
     if process is None:
         process = suite in _PROCESS_SUITES or bool(cfg.env_processes)
     if suite in _PROCESS_SUITES and not process:

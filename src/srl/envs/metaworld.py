@@ -6,11 +6,15 @@ opening, two objects' poses, the previous frame's 18 values and the goal), 4-d a
 displacement and gripper), a shaped reward in [0, 10] per frame and a success flag. SRL's Table 4 uses six
 of them (:data:`TASKS`). What this module does, and why:
 
-* **MT1 task sampling.** The env is built as ``gymnasium.make("Meta-World/MT1", ...)``, the documented v3
-  entry point. MT1 draws 50 goal/object configurations once (from ``seed``), and each ``reset()`` picks one
-  at random with the env's ``np_random`` (also seeded with ``seed``), which is what "training on MT1 task X"
-  means. DrM re-randomises the positions on every reset of a goal-observable v2 env (spec 6.2): the same
-  distribution of initial states, drawn from a fixed pool of 50 instead of afresh.
+* **Goals: DrM's fresh draw on every reset** (``goals="fresh"``, the default). DrM's MetaWorld env sets
+  ``_freeze_rand_vec = False`` (XuGW-Kevin/DrM, metaworld_env.py), so every reset draws a new object and goal
+  position from the task's random-reset space. Here the env is built as ``gymnasium.make("Meta-World/MT1",
+  ...)``, the documented v3 entry point, which sets one of its tasks once; then the task sampling on reset is
+  turned off and the env draws each reset's positions itself, from its ``np_random`` (seeded with ``seed``;
+  ``seeded_rand_vec``), so the draws repeat for a seed and survive a checkpoint.
+  ``goals="mt1"`` keeps MT1's protocol: 50 goal/object configurations drawn once (from ``seed``), one picked
+  at random on each reset with the same generator: the same distribution of initial states, from a fixed
+  pool of 50 instead of afresh.
 * **Episodes** are MetaWorld's ``max_path_length`` of 500 frames (DrM: 250 agent steps at action repeat 2),
   reported as ``truncated``; ``terminated`` is always False (no task ends on success or failure).
   ``max_episode_frames`` can only shorten them.
@@ -61,6 +65,7 @@ from metaworld.wrappers import get_env_rng_checkpoint, set_env_rng  # noqa: E402
 # SRL's Table 4 MetaWorld tasks (spec/algorithms.md 6.2).
 TASKS = ("pick-place", "coffee-push", "stick-pull", "box-close", "coffee-pull", "soccer")
 
+GOALS = ("fresh", "mt1")  # DrM's fresh positions on every reset, or MT1's pool of 50
 _FAST_SHADOW_SIZE = 256  # spec envs.md 2: 4096 -> 256 is close to lossless at 84 px (mean diff 0.2/255)
 
 
@@ -77,7 +82,7 @@ class MetaWorldEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"]}
 
     def __init__(self, name, seed, obs="pixels", action_repeat=2, image_size=84, max_episode_frames=0,
-                 fast_render=False, msaa=True, camera="corner2", reward="dense"):
+                 fast_render=False, msaa=True, camera="corner2", reward="dense", goals="fresh"):
         if not is_known(name):
             raise ValueError(f"MetaWorld has no task {name!r}: use a key of metaworld.ALL_V3_ENVIRONMENTS "
                              f"without its '-v3' suffix, e.g. pick-place")
@@ -85,10 +90,19 @@ class MetaWorldEnv(gym.Env):
             raise ValueError(f"obs={obs!r} must be pixels or states")
         if reward not in ("dense", "sparse"):
             raise ValueError(f"reward={reward!r} must be dense or sparse")
+        if goals not in GOALS:
+            raise ValueError(f"goals={goals!r} must be one of {', '.join(GOALS)}")
         self._env = gym.make("Meta-World/MT1", env_name=_v3_name(name), seed=seed, render_mode="rgb_array",
                              camera_name=camera, width=image_size, height=image_size,
                              disable_env_checker=True)  # its only warning is a harmless obs-bounds one
         unwrapped = self._env.unwrapped
+        if goals == "fresh":
+            # MT1's wrapper sets a task (and with it freezes the positions) on every reset: set one now, stop
+            # it, and let the env draw fresh positions from its own seeded generator, as DrM's does.
+            self._env.get_wrapper_attr("sample_tasks")()
+            self._env.get_wrapper_attr("toggle_sample_tasks_on_reset")(False)
+            unwrapped._freeze_rand_vec = False
+            unwrapped.seeded_rand_vec = True
         model = unwrapped.model
         self._camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         if self._camera_id < 0:

@@ -32,6 +32,11 @@ RESUMABLE_KEYS = {"num_train_frames", "device", "replay_device", "save_video", "
                   "checkpoint_every_frames", "runs_dir", "num_eval_episodes", "eval_every_frames",
                   "compile", "cuda_graphs", "capturable", "device_pipeline", "env_processes"}
 AGENT_SECTIONS = {"srl", "dbc", "drm", "kemertas"}  # config sections read by one agent only
+# Keys added after runs were made with the behaviour they now switch: a run whose config lacks one had this
+# value, not today's default (relaunching it with today's default is another run, and is refused as one).
+ABSENT_MEANS = {"metaworld_goals": "mt1", "dbc.encoder_step": "summed", "kemertas.encoder_step": "summed",
+                "srl.encoder_step": "summed", "sac.cadence": "updates", "sac.fresh_actor_latent": False,
+                "sac.action_scale": 1.0, "sac.log_det": "exact"}
 
 
 def _flat(tree, prefix=""):
@@ -77,7 +82,9 @@ class Trainer:
             previous = _flat(OmegaConf.to_container(OmegaConf.load(config_path), resolve=True))
             resolved = _flat(resolved)
             # A key the run's config lacks was added by a later version of srl: the run had its default.
-            defaults = _flat(OmegaConf.to_container(OmegaConf.structured(Config)))
+            absent = {k: v for k, v in ABSENT_MEANS.items()
+                      if k != "metaworld_goals" or self.cfg.task_name.startswith("metaworld/")}
+            defaults = {**_flat(OmegaConf.to_container(OmegaConf.structured(Config))), **absent}
             if self.cfg.task_name.startswith("adroit/") and "proprio" not in previous:
                 raise UserError(f"{self.run_dir} holds an Adroit run from an earlier srl, whose dense reward was "
                                 "not yet on DrM's scale: pass experiment=<new name> for a new run")
