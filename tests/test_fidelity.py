@@ -247,3 +247,30 @@ def test_the_capped_tanh_correction_is_their_formula_and_the_exact_one_agrees_wh
     first = lambda log_det: SquashedNormal(mean[:, :1], log_std[:, :1], log_det=log_det).log_prob_of_pre_squash(  # noqa: E731
         u[:, :1])
     torch.testing.assert_close(first("capped"), first("exact"), rtol=1e-5, atol=1e-5)
+
+
+def test_a_dbc_run_with_its_own_encoder_step_resumes_to_the_same_weights_and_moments(tiny):
+    """The representation Adam is part of the checkpoint: 200 frames, then resumed to 400, is the 400-frame run."""
+    from omegaconf import OmegaConf
+
+    from srl.train import checkpoint
+    from srl.train.trainer import Trainer
+
+    overrides = tiny + ["agent=dbc", "obs=states", "frame_stack=1"]
+    whole = Trainer(load_config(overrides + ["experiment=whole", "num_train_frames=400"]), quiet=True).run()
+    first = Trainer(load_config(overrides + ["experiment=parts", "num_train_frames=200"]), quiet=True).run()
+    Trainer(load_config(overrides + ["experiment=parts", "num_train_frames=400"]), quiet=True).run()
+    a, b = checkpoint.load(whole / "checkpoint.pt")["agent"], checkpoint.load(first / "checkpoint.pt")["agent"]
+    assert a["representation_opt"]["state"] and a["representation_opt"]["state"].keys() == b["representation_opt"]["state"].keys()
+    for part in ("encoder", "critic", "objectives", "encoder_opt", "representation_opt"):
+        flat = lambda tree, prefix="": ({f"{prefix}{k}": v for k, v in tree.items() if isinstance(v, torch.Tensor)}  # noqa: E731
+                                        | {key: value for k, v in tree.items() if isinstance(v, dict)
+                                           for key, value in flat(v, f"{prefix}{k}.").items()})
+        for key, value in flat(a[part]).items():
+            assert torch.equal(value, flat(b[part])[key]), f"{part}.{key}"
+    # A DBC run made before the switch took one summed step: relaunched with today's default it is another run.
+    saved = OmegaConf.load(first / "config.yaml")
+    del saved["dbc"]["encoder_step"]
+    OmegaConf.save(saved, first / "config.yaml")
+    with pytest.raises(UserError, match=r"dbc.encoder_step: summed -> after"):
+        Trainer(load_config(overrides + ["experiment=parts", "num_train_frames=600"]), quiet=True).run()
