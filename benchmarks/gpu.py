@@ -22,7 +22,7 @@ and the rest still run. ``benchmarks/device/run.sh`` installs the device kit and
 - ``summary``: every figure, against the targets on one H100 (compiled SRL update under 3 ms; SRL at >= 1M
   frames/hour; our DrQ-v2 at >= 4x the original's published 218k frames/hour).
 
-``--small`` keeps the code paths and shrinks what costs (batch 16, hidden 64, 200-frame episodes, N = 2 for
+``--small`` keeps the code paths and shrinks what costs (batch 16, hidden 64, 100-frame episodes, N = 2 for
 N = 8), so that the CPU walk goes through every stage in minutes.
 """
 
@@ -147,12 +147,12 @@ def frames_per_hour(device, agent_name, num_envs, seconds, rounds=None, small=Fa
     after the compiling one are in train.csv, or until ``seconds`` are up; then measure the learning-phase
     rounds it finished. The run is ended from a timer signal, which also closes its environment workers.
 
-    Episodes are 500 frames (200 with ``small``), half of walker's 1000: a round of 8 episodes then takes
+    Episodes are 500 frames (100 with ``small``), half of walker's 1000: a round of 8 episodes then takes
     half as long, so the seed phase, the compiling round and two measured rounds fit a stage's time box. The
     cost per frame is the same but for one extra reset per 500 frames."""
     from srl.train.trainer import Trainer
 
-    episode_frames = 200 if small else 500
+    episode_frames = 100 if small else 500
     seed_frames = episode_frames * (1 if small else 2)
     round_frames = num_envs * episode_frames
     if rounds is None:

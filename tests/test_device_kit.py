@@ -140,7 +140,7 @@ def test_the_cpu_dry_walk_runs_every_stage_and_writes_every_figure(tmp_path):
     assert gl["frame_shape"] == [3, 84, 84]
     log = (tmp_path / "log.txt").read_text()
     assert log.index("== updates srl") < log.index("== fph srl 2") < log.index("== fph drqv2 1")
-    assert "== summary" in log and "FAILED" not in log
+    assert "== the stages took" in log and "== done in" in log and "FAILED" not in log
 
 
 def test_a_stage_gets_its_box_less_the_later_minimums_but_earlier_stages_come_first():

@@ -21,6 +21,14 @@ def adam_options(device, capturable, compiled):
     return {"capturable": True, "foreach": True} if compiled else {"capturable": True, "fused": True}
 
 
+def backward_and_step(optimizers, loss):
+    for optimizer in optimizers:
+        optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    for optimizer in optimizers:
+        optimizer.step()
+
+
 class Backbone:
     adam_options = {}  # extra Adam keywords (see adam_options); a backbone sets them before making its optimisers
 
@@ -95,24 +103,18 @@ class Backbone:
         summed = self.objective_opt is not None and self.encoder_step == "summed"
         return [self.encoder_opt, self.critic_opt] + ([self.objective_opt] if summed else [])
 
+    def representation_step_optimizers(self):
+        """The Adams an objective's own encoder step moves: encoder and trunk (their own moments), its parameters."""
+        return [self.representation_opt] + ([self.objective_opt] if self.objective_opt else [])
+
     def step_encoder_and_critic(self, loss):
         """One backward of the critic's loss (summed with the objectives', if so); steps its Adams."""
-        optimizers = self.critic_step_optimizers()
-        for optimizer in optimizers:
-            optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        for optimizer in optimizers:
-            optimizer.step()
+        backward_and_step(self.critic_step_optimizers(), loss)
 
     def step_representation(self, loss):
         """One backward of the objectives' losses alone; steps encoder and trunk by their own Adam, and the
         objectives' parameters."""
-        optimizers = [self.representation_opt] + ([self.objective_opt] if self.objective_opt else [])
-        for optimizer in optimizers:
-            optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        for optimizer in optimizers:
-            optimizer.step()
+        backward_and_step(self.representation_step_optimizers(), loss)
 
     def updates_at(self, step, seed_steps, every):
         """Gradient steps to make at agent step ``step``: one every ``every`` steps after the seed phase."""

@@ -342,8 +342,7 @@ class CompiledUpdate:
 
     def step_representation(self, loss):
         """``Backbone.step_representation`` with the compiled Adam steps."""
-        agent = self.agent
-        for optimizer in [agent.representation_opt] + ([agent.objective_opt] if agent.objective_opt else []):
+        for optimizer in self.agent.representation_step_optimizers():
             optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.step_objectives()
@@ -374,9 +373,8 @@ class CompiledUpdate:
 
     def _step_objectives(self):
         agent = self.agent
-        agent.representation_opt.step()
-        if agent.objective_opt is not None:
-            agent.objective_opt.step()
+        for optimizer in agent.representation_step_optimizers():
+            optimizer.step()
         if agent.encoder_step == "after":
             agent.soft_update_target()
 
