@@ -187,7 +187,7 @@ def frames_per_hour(device, agent_name, num_envs, seconds, rounds=None, small=Fa
         signal.setitimer(signal.ITIMER_REAL, 1.0, 1.0)
         try:
             trainer.run()
-        except TimeUp:
+        except TimeUp:  # the timer ended the run: what it finished is measured below
             pass
         finally:
             signal.setitimer(signal.ITIMER_REAL, 0)

@@ -9,7 +9,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from srl.agents import make_agent
+from srl.agents import Encoded, make_agent
 from srl.config import load_config
 from srl.data.replay import Batch
 from srl.errors import UserError
@@ -54,8 +54,6 @@ class HandReference:
     def encode(self, obs):
         h = self.net.encoder(obs)
         pre_tanh, z = trunk_forward(self.net.critic.trunk, h)
-        from srl.agents import Encoded
-
         return Encoded(h=h, trunk=z, pre_tanh=pre_tanh)
 
     def objective_step(self, batch, step):
@@ -249,6 +247,17 @@ def test_the_capped_tanh_correction_is_their_formula_and_the_exact_one_agrees_wh
     torch.testing.assert_close(first("capped"), first("exact"), rtol=1e-5, atol=1e-5)
 
 
+def tensors(tree, prefix=""):
+    """The tensors of a nested state dict, by dotted key."""
+    out = {}
+    for key, value in tree.items():
+        if isinstance(value, torch.Tensor):
+            out[f"{prefix}{key}"] = value
+        elif isinstance(value, dict):
+            out.update(tensors(value, f"{prefix}{key}."))
+    return out
+
+
 def test_a_dbc_run_with_its_own_encoder_step_resumes_to_the_same_weights_and_moments(tiny):
     """The representation Adam is part of the checkpoint: 200 frames, then resumed to 400, is the 400-frame run."""
     from omegaconf import OmegaConf
@@ -263,11 +272,10 @@ def test_a_dbc_run_with_its_own_encoder_step_resumes_to_the_same_weights_and_mom
     a, b = checkpoint.load(whole / "checkpoint.pt")["agent"], checkpoint.load(first / "checkpoint.pt")["agent"]
     assert a["representation_opt"]["state"] and a["representation_opt"]["state"].keys() == b["representation_opt"]["state"].keys()
     for part in ("encoder", "critic", "objectives", "encoder_opt", "representation_opt"):
-        flat = lambda tree, prefix="": ({f"{prefix}{k}": v for k, v in tree.items() if isinstance(v, torch.Tensor)}  # noqa: E731
-                                        | {key: value for k, v in tree.items() if isinstance(v, dict)
-                                           for key, value in flat(v, f"{prefix}{k}.").items()})
-        for key, value in flat(a[part]).items():
-            assert torch.equal(value, flat(b[part])[key]), f"{part}.{key}"
+        expected, resumed = tensors(a[part]), tensors(b[part])
+        assert expected.keys() == resumed.keys()
+        for key, value in expected.items():
+            assert torch.equal(value, resumed[key]), f"{part}.{key}"
     # A DBC run made before the switch took one summed step: relaunched with today's default it is another run.
     saved = OmegaConf.load(first / "config.yaml")
     del saved["dbc"]["encoder_step"]

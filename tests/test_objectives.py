@@ -8,11 +8,11 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from srl.nets.actor_critic import trunk_forward
 from srl.agents import DBCObjective, Encoded, SRLObjective, make_agent
 from srl.bisim.metric import pair_permutation, w2_diagonal_gaussian, weak_bisim_target
 from srl.config import load_config
 from srl.data.replay import Batch
+from srl.nets.actor_critic import trunk_forward
 
 SMALL = ["hidden_dim=32", "feature_dim=16", "batch_size=16"]
 OBS_SHAPE, ACTIONS = (9, 84, 84), 3
