@@ -28,7 +28,7 @@ from srl.data.replay import Batch
 OBS_SHAPE = (9, 84, 84)
 ACTION_DIM = 6
 STEP = 10_000_002  # past the stddev schedule, and not a perturbation step of DrM
-# Each method at its defaults, and the objectives with their other encoder steps (srl/agents/objective.py):
+# Each method at its defaults, and the objectives with their other encoder steps (srl/agents/objectives/base.py):
 # summed with the critic's (one backward), or a second step with an Adam of its own, after or before it.
 VARIANTS = {"drqv2": [], "srl": [], "srl after": ["srl.encoder_step=after"],
             "srl before": ["srl.encoder_step=before"], "dbc": [], "dbc summed": ["dbc.encoder_step=summed"],

@@ -15,7 +15,7 @@ import torch._dynamo
 import torch._inductor.config
 
 from srl.agents import make_agent
-from srl.agents.backbone import adam_options
+from srl.agents.backbones.base import adam_options
 from srl.config import load_config
 from srl.data.replay import Batch
 from srl.errors import UserError

@@ -6,7 +6,7 @@ import pytest
 import torch
 import torch.nn as nn
 
-from srl.agents.dormant import (
+from srl.agents.mechanisms.dormant import (
     DormantMonitor, dormant_ratio, dormant_std, expectile_loss, perturb_factor, perturb_linear_, target_lambda,
 )
 from srl.nets.actor_critic import Actor

@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from srl.agents import DrMMechanism, DrQV2Agent, make_agent
-from srl.agents.dormant import DormantMonitor, dormant_std, target_lambda
-from srl.agents.mechanism import Mechanism
+from srl.agents.mechanisms.dormant import DormantMonitor, dormant_std, target_lambda
+from srl.agents.mechanisms.base import Mechanism
 from srl.config import load_config
 from srl.data.augment import random_shift
 from srl.data.replay import Batch
@@ -128,7 +128,7 @@ def test_the_critic_target_blends_the_expectile_value_in(mode):
 
 
 def test_the_value_step_is_the_expectile_loss_and_trains_only_v():
-    from srl.agents.objective import Encoded
+    from srl.agents.objectives.base import Encoded
 
     agent = drm_agent(["drm.expectile=0.7"])
     b = batch()

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from srl.agents import DBCObjective, make_agent
-from srl.agents.objective import Encoded
+from srl.agents.objectives.base import Encoded
 from srl.bisim.metric import pair_permutation
 from srl.config import load_config
 from srl.data.replay import Batch

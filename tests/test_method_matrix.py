@@ -1,22 +1,21 @@
-"""Every method on every backbone and suite it applies to composes from one command line and takes an update;
-the one pairing that does not apply (DrM's mechanism on SAC) is refused with one sentence."""
+"""Every registered method on every backbone and suite it applies to composes from one command line and takes an
+update, writing its own diagnostic; a backbone a method's record leaves out (DrM's mechanism on SAC) is refused
+with one sentence."""
 
 import math
 
 import pytest
 import torch
 
-from srl.agents import make_agent
+from srl.agents import make_agent, methods
 from srl.config import load_config
 from srl.data.replay import Batch
 from srl.envs import proprio_dim
 from srl.errors import UserError
 
-AGENTS = ("drqv2", "srl", "dbc", "drm", "kemertas")
+AGENTS = tuple(methods())
 TASKS = ("dmc/walker_walk", "metaworld/pick-place", "adroit/door", "gym/sparse_pendulum")
 SMALL = ["hidden_dim=32", "feature_dim=16", "batch_size=4"]
-LOSS = {"drqv2": "critic_loss", "srl": "srl_loss", "dbc": "dbc_loss", "drm": "drm_value_loss",
-        "kemertas": "kemertas_loss"}
 
 
 def overrides(agent, backbone, task):
@@ -56,8 +55,8 @@ def random_batch(agent, cfg, obs_shape, dtype, action_dim, size=4):
 @pytest.mark.parametrize("backbone", ["drqv2", "sac"])
 @pytest.mark.parametrize("agent_name", AGENTS)
 def test_each_method_composes_and_updates_on_each_suite(agent_name, backbone, task):
-    if agent_name == "drm" and backbone == "sac":
-        with pytest.raises(UserError, match="mechanism of the DrQ-v2 backbone: drop backbone=sac"):
+    if backbone not in methods()[agent_name].backbones:
+        with pytest.raises(UserError, match=f"agent={agent_name} runs on the .* backbone only: drop backbone={backbone}"):
             load_config(overrides(agent_name, backbone, task))
         return
     cfg = load_config(overrides(agent_name, backbone, task))
@@ -70,7 +69,7 @@ def test_each_method_composes_and_updates_on_each_suite(agent_name, backbone, ta
     metrics = {}
     for step in (20_000, 20_001):  # SAC's actor steps every second update
         metrics.update(agent.update(random_batch(agent, cfg, obs_shape, dtype, action_dim), step))
-    assert math.isfinite(float(metrics["critic_loss"])) and math.isfinite(float(metrics[LOSS[agent_name]]))
+    assert math.isfinite(float(metrics["critic_loss"])) and math.isfinite(float(metrics[methods()[agent_name].diagnostic]))
     assert any(not torch.equal(a, b) for a, b in zip(before, agent.critic.parameters()))
     if backbone == "drqv2" and task.startswith("adroit"):  # the presets fuse the hand state for every method
         assert any(name.startswith("fusion.state_encoder") for name in agent.actor.state_dict())

@@ -43,7 +43,7 @@ def test_the_preset_and_the_networks():
     kinds = [type(m).__name__ for m in agent.encoder.head]
     assert kinds == ["Linear", "LeakyReLU", "Linear", "LeakyReLU", "Linear"] and agent.encoder.repr_dim == 50
     assert agent.alpha.item() == pytest.approx(0.01)
-    with pytest.raises(UserError, match="agent=drm is a mechanism of the DrQ-v2 backbone"):
+    with pytest.raises(UserError, match="agent=drm runs on the drqv2 backbone only"):
         load_config(SMALL + ["agent=drm"])
 
 

@@ -5,235 +5,123 @@
 :class:`~srl.errors.UserError` with one sentence for anything wrong, before a run directory exists.
 """
 
-from dataclasses import dataclass, field
-from typing import Optional
+from dataclasses import dataclass, make_dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Optional
 
 from hydra import compose, initialize_config_module
+from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from srl.agents.backbones.sac import SACConfig
+from srl.agents.registry import methods
+from srl.envs.catalog import SUITE_PRESET, TASKS
 from srl.errors import UserError
+from srl.schema import check_values, key, section
 from srl.utils.schedule import parse_schedule
 
 
 @dataclass
 class AgentConfig:
-    name: str = "drqv2"  # the registry key; the agent group file sets it
+    name: str = key("drqv2", "the method: agent=<name> picks conf/agent/<name>.yaml, which sets it")
 
 
 @dataclass
 class BackboneConfig:
-    name: str = "drqv2"  # drqv2 or sac; the backbone group file sets it
+    name: str = key("drqv2", "the backbone: backbone=<name> picks conf/backbone/<name>.yaml, which sets it",
+                    choices=("drqv2", "sac"))
 
 
 @dataclass
-class SACConfig:
-    """The SAC backbone's own keys (spec 5.5, Kemertas et al.'s gym defaults); conf/backbone/sac.yaml also sets
-    lr 1e-3, hidden_dim 256, critic_target_tau 0.005, nstep 1 and update_every_steps 1, as they do."""
+class RunConfig:
+    """Every key that is not a method's: the run, the environment, the loop, replay and the backbone. Defaults
+    follow Table 3 of the SRL appendix on the DrQ-v2 backbone; task presets set frames and exploration."""
 
-    init_temperature: float = 0.01
-    alpha_lr: float = 1e-3
-    alpha_beta: float = 0.9  # Adam's beta1 for the temperature (DBC's cluster runs: 0.5)
-    actor_update_freq: int = 2  # updates between actor (and temperature) steps
-    target_update_freq: int = 2  # updates between target EMAs
-    encoder_tau: float = 0.005  # EMA rate of the target encoder (DBC: 0.05)
-    burst: bool = True  # as many updates as seed steps when the seed phase ends
-    # What the actor and target cadences count: env_steps, as DBC's and Kemertas et al.'s update(step) do (so their
-    # burst, all at step init_steps, steps the actor every update), or updates.
-    cadence: str = "env_steps"
-    fresh_actor_latent: bool = True  # the actor reads the encoder after its steps (theirs); false: the critic's input
-    # log pi of the action on the environment's scale: log pi(a / scale) - |A| log scale. Their pendulum acts in
-    # torques of [-2, 2] (the gym/sparse_pendulum preset sets 2); 1 is the normalised action in [-1, 1].
-    action_scale: float = 1.0
-    # The tanh correction log(1 - tanh(u)^2): capped, their log(relu(1 - a^2) + 1e-6) (DBC's and Kemertas'
-    # sac_ae-style actor, which stops at -13.8 per dimension for |u| > 7), or exact, 2 (log 2 - u - softplus(-2u)).
-    log_det: str = "capped"
-
-
-@dataclass
-class SRLConfig:
-    """SRL's weak-bisimulation objective (spec/algorithms.md 8.2; the ambiguity each switch resolves in 8.3)."""
-
-    coef: float = 1.0  # weight of the encoder loss; Algorithm 1 has none, DBC/KEM use 0.5 (ambiguity 14)
-    T: int = 2  # unrolled steps of the weak operator in the target (Table 3)
-    mu_c: float = 0.5  # the margin's fixed mean (Table 3)
-    # C_1 enters no loss: Assumption A.1 (E r <= C_1 before success) is what makes mu_c >= 2 C_1 >= |E r_i - E r_j|,
-    # the condition of Theorems 4.4 and 4.5. Kept so a run records the assumption it was configured under.
-    c1: float = 0.1
-    latent: str = "trunk"  # trunk (critic's Linear-LN-tanh), pretanh (its LN output), head (own projection), encoder
-    encoder_step: str = "summed"  # summed with the critic's (one backward), after or before it (srl/agents/objective.py)
-    distance: str = "l2"  # l2 (appendix D.1), l1, huber_elementwise (DBC's per-dimension form, shared margins)
-    target: str = "unrolled"  # unrolled (8.2), consecutive (alternative B), mean_margin (alternative C)
-    eps_mode: str = "joint"  # joint (theta by the encoder loss), fixed (f = fixed_sigma), nll (f fit by Gaussian NLL)
-    fixed_sigma: float = 0.1  # the margin's std when eps_mode=fixed
-    model: str = "deterministic"  # deterministic (MSE, line 15) or probabilistic (Gaussian NLL; W2 in the target)
-    model_hidden_dim: int = 512
-    noise_hidden_dim: int = 256
-    # At most this many rows of the batch have their next observation encoded to train the latent model: an
-    # extra no-grad encoder pass on these rows only (0 = the whole batch: about +21% update time on pixels).
-    model_batch_size: int = 64
-
-
-@dataclass
-class DBCConfig:
-    """DBC's bisimulation objective (Zhang et al. 2021) on the DrQ-v2 backbone (spec 2.2 and ambiguity 27)."""
-
-    coef: float = 0.5  # bisim_coef; the transition and reward losses have weight 1
-    latent: str = "pretanh"  # DBC's embedding, LN(Linear(h)) with no tanh (deep_bisim4control encoder.py)
-    encoder_step: str = "after"  # DBC's second encoder step, after the critic's (agent/bisim_agent.py, update)
-    distance: str = "huber_elementwise"  # DBC's element-wise smooth-L1; l1 is the paper's form
-    model: str = "probabilistic"  # DBC's local runs; deterministic is DBC's code default
-    model_hidden_dim: int = 512
-    model_batch_size: int = 0  # DBC encodes every next observation
-
-
-@dataclass
-class KemertasConfig:
-    """Kemertas & Aumentado-Armstrong (2021)'s DBC variant (spec/algorithms.md 5); their defaults."""
-
-    coef: float = 0.5  # bisim_coef
-    c_r: float = 1.0  # weight of the reward distance in the target
-    c_t: Optional[float] = None  # weight of the transition distance; null = the discount (DBC's gamma)
-    latent: str = "pretanh"  # their encoder's output, DBC's (RobustBisimulation encoder.py): no tanh
-    encoder_step: str = "after"  # their second encoder step (RobustBisimulation agent/bisim_agent.py, update)
-    distance: str = "huber_elementwise"  # their 'huber' (DBC's element-wise form), l1 or l2
-    model: str = "deterministic"  # their default transition model
-    model_hidden_dim: int = 512
-    model_batch_size: int = 0
-    max_norm: bool = False  # true: project embeddings and predicted means onto the ball of c_R / (2 (1 - c_T))
-    ir_weight: float = 0.0  # w_IR of the forward-model intrinsic reward (their gym presets: 2.0 cartpole, 0.1 pendulum)
-    ir_max: float = 0.1  # its clip
-    id_weight: float = 0.0  # weight of the inverse-dynamics regulariser (1.0 cartpole, 0.1 pendulum)
-
-
-@dataclass
-class DrMConfig:
-    """DrM's dormant-ratio mechanism (Xu et al. 2024; spec/algorithms.md 4 and 7.2), DMC defaults."""
-
-    dormant_threshold: float = 0.025  # a unit is dormant below this fraction of its layer's mean |output|
-    target_dormant_ratio: float = 0.2  # beta*: the centre of the std and lambda sigmoids, the awakening bar
-    dormant_temp: float = 10.0  # kappa of sigma(beta) = c / (1 + exp(-kappa (beta - beta*)))
-    dormant_std_scale: float = 1.0  # c: DrM at HEAD (agents/drm.py, drm_mw.py, drm_adroit.py); its first commit had 0.8 on DMC
-    target_lambda: float = 0.6  # lambda*: the most weight the expectile value gets in the critic target
-    lambda_temp: float = 50.0  # kappa_lambda of lambda(beta) = lambda* / (1 + exp(kappa_lambda (beta - beta*)))
-    lambda_mode: str = "dormant"  # dormant (DMC, Adroit: lambda(beta)) or constant (MetaWorld: lambda = lambda*)
-    expectile: float = 0.9  # tau_e of the value's expectile regression (Adroit 0.7, door 0.6)
-    perturb_interval: int = 100_000  # agent steps between perturbations
-    perturb_rate: float = 2.0  # alpha = clip(1 - rate beta, min_perturb_factor, max_perturb_factor)
-    min_perturb_factor: float = 0.2
-    max_perturb_factor: float = 1.0  # per task in DrM: DMC 0.6-1.0, MetaWorld 0.95, Adroit 0.9
-    awaken_after_seed: bool = True  # awakening only after the seed phase (DMC, Adroit; DrM's MetaWorld omits it)
-    critic_head: str = "mlp"  # mlp (DrQ-v2's) or dropout_layernorm (DrM's MetaWorld Q heads)
-
-
-@dataclass
-class Config:
     # --- the run ---
-    experiment: str = "default"  # first level of runs/<experiment>/<task>/<agent>/seed<k>/
-    runs_dir: str = "runs"
-    task_name: str = "dmc/walker_walk"  # set by the task group file, do not override by hand
-    seed: int = 1
-    device: str = "auto"  # auto (cuda if present), cpu, cuda, cuda:1, ...
+    experiment: str = key("default", "first level of the run directory runs/<experiment>/<task>/<agent>/seed<k>")
+    runs_dir: str = key("runs", "where run directories go")
+    task_name: str = key("dmc/walker_walk", "set by the task preset (task=<suite>/<name>); not set by hand")
+    seed: int = key(1, "seeds python, numpy, torch, the environments and the replay sampler")
+    device: str = key("auto", "auto (CUDA if present), cpu, cuda, cuda:<index>")
     # --- environment ---
-    obs: str = "pixels"  # pixels (uint8 3x84x84 frames) or states (the suite's low-dimensional state)
-    frame_stack: int = 3
-    action_repeat: int = 2
-    image_size: int = 84
-    max_episode_frames: int = 0  # 0 keeps the suite's episode length (DMC: 1000 frames, gym: 200)
-    fast_render: bool = False  # smaller shadow map, persistent camera: about 1.7x faster, pixels differ by ~0.05/255
-    msaa: bool = True  # False turns multisampling off: faster again, pixels differ on edges by ~0.7/255
-    # The gym suite's sparse tasks (spec/algorithms.md 6.4, ambiguities 22-23); other suites refuse other values.
-    sparsity: float = 1.0  # s in (0, 1]: reward limits scaled by s in the training env (1 = the default task)
-    noise_dims: int = 1  # N_m: observations get (N_m - 1) x dim(S) fresh N(0, 1) dimensions (1 = none)
-    eval_sparse: bool = False  # False evaluates on the default task, as [KEM] does; True on the sparse one
-    # MetaWorld and Adroit: the camera ("" = the suite's: corner2, vil_camera) and the reward: dense (MetaWorld's
-    # shaped v2 reward; Adroit's as DrM's wrapper gives it: the 1.4.2 sign error of hammer/door/relocate corrected,
-    # rescaled by 1/50 pen, 1/100 hammer, 1/20 door, 1/30 relocate), sparse (MetaWorld:
-    # the success flag; Adroit: the Sparse-v1 tasks, +10 on success else -0.1) or dense_raw (Adroit as shipped).
-    camera: str = ""
-    reward: str = "dense"
-    # MetaWorld's object and goal positions: fresh, a new draw on every reset (DrM's metaworld_env.py,
-    # _freeze_rand_vec = False), or mt1, one of MT1's 50 fixed configurations per reset.
-    metaworld_goals: str = "fresh"
-    # Adroit: fuse the 24-d hand joint positions into actor and critic as DrM does (ambiguity 20; the adroit
-    # presets set it); false trains on pixels alone. Other suites have no proprioception to fuse.
-    proprio: bool = False
+    obs: str = key("pixels", "pixels (uint8 3x84x84 frames) or states (the suite's state vector, MLP encoder)",
+                   choices=("pixels", "states"))
+    frame_stack: int = key(3, "frames (or states) stacked for the agent", least=1)
+    action_repeat: int = key(2, "simulator steps per agent step", least=1)
+    image_size: int = key(84, "rendered frame size", least=1)
+    max_episode_frames: int = key(0, "shorter episodes than the suite's (0 = the suite's, DMC 1000, gym 200)", least=0)
+    fast_render: bool = key(False, "smaller shadow map, persistent camera: about 1.7x faster, pixels differ by "
+                            "about 0.05/255")
+    msaa: bool = key(True, "false turns multisampling off: faster again, edges differ by about 0.7/255")
+    sparsity: float = key(1.0, "gym suite: reward limits scaled by s in (0, 1] in the training env (1 = the "
+                          "default task)", above=0, most=1)
+    noise_dims: int = key(1, "gym suite: N_m; observations get (N_m - 1) x dim(S) fresh N(0, 1) distractor "
+                          "dimensions (1 = none)", least=1)
+    eval_sparse: bool = key(False, "gym suite: evaluate on the sparse task instead of the default one")
+    camera: str = key("", "metaworld/adroit: the camera ('' = the suite's: corner2, vil_camera)")
+    reward: str = key("dense", "metaworld/adroit: dense (MetaWorld's shaped reward; Adroit's on DrM's scale, its "
+                      "sign error corrected), sparse (the success flag; Adroit's Sparse-v1), dense_raw (Adroit as "
+                      "shipped)", choices=("dense", "sparse", "dense_raw"))
+    metaworld_goals: str = key("fresh", "metaworld: fresh object and goal positions on every reset, seeded, as DrM "
+                               "(_freeze_rand_vec = False); mt1: one of MT1's 50 configurations per reset",
+                               choices=("fresh", "mt1"))
+    proprio: bool = key(False, "adroit: fuse the 24-d hand state into actor and critic, DrM's way (the adroit "
+                        "presets set it)")
     # --- training loop ---
-    num_train_frames: int = 1_100_000
-    num_seed_frames: int = 4000
-    eval_every_frames: int = 10000
-    num_eval_episodes: int = 10
-    update_every_steps: int = 2
-    # N environments in worker processes, stepped together; actions for all in one forward pass, and the
-    # same updates per agent step as with one (N environments: N / update_every_steps updates an iteration).
-    num_envs: int = 1
-    # null (auto): a process per environment when num_envs > 1, and always for MetaWorld and Adroit (their GL
-    # contexts collide, spec/envs.md 5); true: always; false: in the trainer's process (num_envs=1 only).
-    env_processes: Optional[bool] = None
+    num_train_frames: int = key(1_100_000, "frames to train for (the task presets set it)", least=1)
+    num_seed_frames: int = key(4000, "uniform random actions, no updates, for this many frames", least=0)
+    eval_every_frames: int = key(10000, "frames between evaluations", least=1)
+    num_eval_episodes: int = key(10, "episodes per evaluation", least=0)
+    update_every_steps: int = key(2, "one gradient step every this many agent steps", least=1)
+    num_envs: int = key(1, "training environments stepped together in worker processes; the same updates per "
+                        "agent step", least=1)
+    env_processes: Optional[bool] = key(None, "null (auto): a worker process per environment when num_envs > 1 "
+                                        "and always for MetaWorld and Adroit; true: always; false: in the "
+                                        "trainer's process (num_envs=1 only)")
     # --- replay ---
-    replay_buffer_size: int = 200_000  # Table 3 (DrQ-v2: 1e6)
-    replay_device: str = "cpu"  # cpu, or same (the training device: keeps frames on the GPU)
-    # The device data path: sampling without a host sync (a fixed candidate draw) and augmentation by one
-    # gather. null (auto): on when the replay lives on a GPU; true runs the same code on the CPU (same batches).
-    device_pipeline: Optional[bool] = None
-    nstep: int = 3
-    batch_size: int = 256
-    discount: float = 0.99
+    replay_buffer_size: int = key(200_000, "transitions kept (Table 3; DrQ-v2: 1e6)", least=1)
+    replay_device: str = key("cpu", "cpu, or same (the training device: keeps frames on the GPU)",
+                             choices=("cpu", "same"))
+    device_pipeline: Optional[bool] = key(None, "sampling without a host sync and augmentation by one gather; "
+                                          "null (auto): on when the replay lives on a GPU")
+    nstep: int = key(3, "n-step returns (Table 3 keeps 3 for walker too; DrQ-v2 used 1 there)", least=1)
+    batch_size: int = key(256, "batch size (512 for walker_walk and walker_run, Table 3)", least=1)
+    discount: float = key(0.99, "the discount", least=0, most=1)
     # --- DrQ-v2 backbone ---
-    lr: float = 1e-4
-    feature_dim: int = 50
-    hidden_dim: int = 1024
-    critic_target_tau: float = 0.01
-    stddev_schedule: str = "linear(1.0,0.1,100000)"
-    stddev_clip: float = 0.3
-    precision: str = "fp32"  # fp32, or bf16 (autocast of the networks; losses stay fp32)
-    channels_last: bool = True
-    # torch.compile of the update (losses, backward, optimiser steps); cuda_graphs: replay it as CUDA graphs
-    # (mode reduce-overhead) on a GPU; capturable: Adam's state and step count on the device (fused on CUDA).
-    compile: bool = False
-    cuda_graphs: bool = True
-    capturable: bool = True
+    lr: float = key(1e-4, "Adam's rate for encoder, actor and critic", above=0)
+    feature_dim: int = key(50, "actor and critic trunk width", least=1)
+    hidden_dim: int = key(1024, "actor and critic MLP width", least=1)
+    critic_target_tau: float = key(0.01, "EMA rate of the target critic", above=0, most=1)
+    stddev_schedule: str = key("linear(1.0,0.1,100000)", "exploration std in agent steps: a number, "
+                               "linear(init,final,steps) or step_linear(init,final1,steps1,final2,steps2)")
+    stddev_clip: float = key(0.3, "clip of the smoothing noise in the target and the actor loss", least=0)
+    precision: str = key("fp32", "fp32, or bf16 (autocast of the networks; losses stay fp32)",
+                         choices=("fp32", "bf16"))
+    channels_last: bool = key(True, "NHWC memory format for the conv encoder (faster on CPU and GPU)")
+    compile: bool = key(False, "torch.compile of the update (losses, backward, optimiser steps)")
+    cuda_graphs: bool = key(True, "with compile on CUDA: replay the compiled update as CUDA graphs")
+    capturable: bool = key(True, "on CUDA: Adam's state and step count on the device (fused when eager)")
     # --- outputs ---
-    save_video: bool = False
-    use_tb: bool = True
-    save_checkpoint: bool = True
-    checkpoint_every_frames: int = 100_000
-    agent: AgentConfig = field(default_factory=AgentConfig)
-    backbone: BackboneConfig = field(default_factory=BackboneConfig)
-    sac: SACConfig = field(default_factory=SACConfig)
-    srl: SRLConfig = field(default_factory=SRLConfig)
-    dbc: DBCConfig = field(default_factory=DBCConfig)
-    drm: DrMConfig = field(default_factory=DrMConfig)
-    kemertas: KemertasConfig = field(default_factory=KemertasConfig)
+    save_video: bool = key(False, "a GIF of the first evaluation episode")
+    use_tb: bool = key(True, "TensorBoard events")
+    save_checkpoint: bool = key(True, "keep checkpoint.pt (resumable runs)")
+    checkpoint_every_frames: int = key(100_000, "frames between checkpoints", least=1)
+    agent: AgentConfig = section(AgentConfig, "the method")
+    backbone: BackboneConfig = section(BackboneConfig, "the backbone")
+    sac: SACConfig = section(SACConfig, "the SAC backbone's keys")
 
 
-_CHOICES = {
-    "obs": ("pixels", "states"),
-    "precision": ("fp32", "bf16"),
-    "metaworld_goals": ("fresh", "mt1"),
-    "srl.latent": ("trunk", "pretanh", "head", "encoder"),
-    "srl.encoder_step": ("summed", "after", "before"),
-    "dbc.encoder_step": ("summed", "after", "before"),
-    "kemertas.encoder_step": ("summed", "after", "before"),
-    "sac.cadence": ("env_steps", "updates"),
-    "sac.log_det": ("capped", "exact"),
-    "srl.distance": ("l2", "l1", "huber_elementwise"),
-    "srl.target": ("unrolled", "consecutive", "mean_margin"),
-    "srl.eps_mode": ("joint", "fixed", "nll"),
-    "srl.model": ("deterministic", "probabilistic"),
-    "dbc.latent": ("trunk", "pretanh", "head", "encoder"),
-    "dbc.distance": ("l2", "l1", "huber_elementwise"),
-    "dbc.model": ("deterministic", "probabilistic"),
-    "drm.lambda_mode": ("dormant", "constant"),
-    "kemertas.latent": ("trunk", "pretanh", "head", "encoder"),
-    "kemertas.distance": ("l2", "l1", "huber_elementwise"),
-    "kemertas.model": ("deterministic", "probabilistic"),
-    "drm.critic_head": ("mlp", "dropout_layernorm"),
-}
+def _make_config():
+    """The full schema: the run's keys and a section per registered method that has keys."""
+    extra = [(m.name, m.section, section(m.section, m.summary)) for m in methods().values() if m.section]
+    return make_dataclass("Config", extra, bases=(RunConfig,))
+
+
+Config = _make_config()
 
 
 def conf_dir():
@@ -241,15 +129,32 @@ def conf_dir():
 
 
 def available(group):
-    """Names of the options of a config group, e.g. ``available("task")`` -> ['dmc/acrobot_swingup', ...]."""
+    """Names of the options of a config group, e.g. ``available("task")`` -> ['adroit/door', ...]: its files,
+    and for ``task`` every task of every suite (srl/envs/catalog.py)."""
     root = conf_dir() / group
-    return sorted(str(p.relative_to(root).with_suffix("")) for p in root.rglob("*.yaml"))
+    names = {str(p.relative_to(root).with_suffix("")) for p in root.rglob("*.yaml")}
+    if group == "task":
+        names |= {f"{suite}/{name}" for suite, tasks in TASKS.items() for name in tasks}
+    return sorted(names)
+
+
+def _store():
+    """The schema, and a preset for every task without a file of its own (its suite's), in Hydra's ConfigStore."""
+    store = ConfigStore.instance()
+    store.store(name="schema", node=Config)
+    root = conf_dir() / "task"
+    for suite, tasks in TASKS.items():
+        for name in tasks:
+            if not (root / suite / f"{name}.yaml").is_file():
+                store.store(group=f"task/{suite}", name=name, package="_global_",
+                            node={"defaults": [f"/preset/{SUITE_PRESET[suite]}"], "task_name": f"{suite}/{name}"})
 
 
 def load_config(overrides=()):
     overrides = [_quote_call(override) for override in overrides]
     _check_group_choices(overrides)
     GlobalHydra.instance().clear()
+    _store()
     try:
         with initialize_config_module(config_module="srl.conf", version_base="1.3"):
             composed = compose(config_name="config", overrides=overrides)
@@ -267,39 +172,19 @@ def load_config(overrides=()):
 
 
 def validate(cfg):
-    """Refuse values that would fail later, or silently train something other than what was asked."""
-    for key, choices in _CHOICES.items():
-        value = OmegaConf.select(cfg, key)
-        if value not in choices:
-            raise UserError(f"{key}={value} is not one of {', '.join(choices)}")
-    positive = ("frame_stack", "action_repeat", "image_size", "num_train_frames", "eval_every_frames",
-                "update_every_steps", "replay_buffer_size", "nstep", "batch_size", "feature_dim",
-                "hidden_dim", "checkpoint_every_frames", "num_envs")
-    for key in positive:
-        if cfg[key] < 1:
-            raise UserError(f"{key}={cfg[key]} must be at least 1")
-    for key in ("num_seed_frames", "num_eval_episodes", "max_episode_frames"):
-        if cfg[key] < 0:
-            raise UserError(f"{key}={cfg[key]} must be zero or more")
-    if not 0.0 <= cfg.discount <= 1.0:
-        raise UserError(f"discount={cfg.discount} must lie in [0, 1]")
-    if not 0.0 < cfg.critic_target_tau <= 1.0:
-        raise UserError(f"critic_target_tau={cfg.critic_target_tau} must lie in (0, 1]")
-    if cfg.lr <= 0:
-        raise UserError(f"lr={cfg.lr} must be positive")
-    if cfg.stddev_clip < 0:
-        raise UserError(f"stddev_clip={cfg.stddev_clip} must be zero or more")
+    """Refuse values that would fail later, or silently train something other than what was asked: first each
+    key against its declaration (allowed values, bounds), then the rules between keys, then the method's own."""
+    check_values(cfg, Config)
     if 0 < cfg.max_episode_frames < cfg.action_repeat:
         raise UserError(f"max_episode_frames={cfg.max_episode_frames} is shorter than one agent step "
                         f"(action_repeat={cfg.action_repeat})")
-    if cfg.replay_device not in ("cpu", "same"):
-        raise UserError(f"replay_device={cfg.replay_device} must be cpu or same")
     if cfg.num_envs > 1 and cfg.env_processes is False:
         raise UserError(f"num_envs={cfg.num_envs} steps its environments in worker processes: drop "
                         "env_processes=false")
     if cfg.device != "auto" and not (cfg.device == "cpu" or cfg.device.startswith("cuda")):
         raise UserError(f"device={cfg.device} must be auto, cpu, cuda or cuda:<index>")
-    lookahead = max(cfg.nstep, cfg.srl.T if cfg.agent.name == "srl" else 1)
+    method = methods()[cfg.agent.name]
+    lookahead = max(cfg.nstep, method.lookahead(cfg))
     if cfg.replay_buffer_size <= lookahead + cfg.frame_stack:
         raise UserError(f"replay_buffer_size={cfg.replay_buffer_size} cannot hold one sample: make it larger "
                         f"than max(nstep, srl.T) + frame_stack ({lookahead + cfg.frame_stack})")
@@ -315,19 +200,26 @@ def validate(cfg):
     if cfg.compile and cfg.backbone.name == "sac":
         raise UserError("compile=true compiles the DrQ-v2 backbone's update and the SAC backbone's runs eagerly: "
                         "pass compile=false with backbone=sac")
-    if cfg.compile and cfg.agent.name == "drm":
-        raise UserError("compile=true covers the DrQ-v2 backbone and its objectives, not DrM's host-side hooks "
-                        "(dormant ratios, resets): pass compile=false with agent=drm")
     _validate_gym(cfg)
     _validate_robotics(cfg)
-    _validate_objectives(cfg)
+    _validate_method(cfg, method)
+
+
+def _validate_method(cfg, method):
+    if cfg.backbone.name not in method.backbones:
+        raise UserError(f"agent={method.name} runs on the {' and '.join(method.backbones)} backbone only: drop "
+                        f"backbone={cfg.backbone.name}")
+    if cfg.compile and not method.compiles:
+        raise UserError(f"compile=true covers the DrQ-v2 backbone and its objectives, not agent={method.name}'s "
+                        f"mechanism (host-side hooks): pass compile=false with agent={method.name}")
+    if cfg.backbone.name == "sac" and cfg.proprio:
+        raise UserError("the SAC backbone fuses no proprioception: pass proprio=false with backbone=sac")
+    for each in methods().values():  # every section checks itself, read or not: a wrong value is a typo either way
+        if each.check is not None:
+            each.check(cfg)
 
 
 def _validate_gym(cfg):
-    if not 0.0 < cfg.sparsity <= 1.0:
-        raise UserError(f"sparsity={cfg.sparsity} must lie in (0, 1] (1 is the default, non-sparse task)")
-    if cfg.noise_dims < 1:
-        raise UserError(f"noise_dims={cfg.noise_dims} must be at least 1 (1 adds no distractor dimensions)")
     if cfg.task_name.partition("/")[0] == "gym":
         if cfg.save_video:
             raise UserError("the gym suite has no renderer, so it cannot save videos: set save_video=false")
@@ -340,8 +232,6 @@ def _validate_gym(cfg):
 
 def _validate_robotics(cfg):
     suite = cfg.task_name.partition("/")[0]
-    if cfg.reward not in ("dense", "sparse", "dense_raw"):
-        raise UserError(f"reward={cfg.reward} is not one of dense, sparse, dense_raw")
     if suite != "metaworld" and cfg.metaworld_goals != "fresh":
         raise UserError(f"metaworld_goals={cfg.metaworld_goals} applies to the metaworld suite only: drop it for "
                         f"{cfg.task_name}")
@@ -357,62 +247,6 @@ def _validate_robotics(cfg):
                         "holds it: pass proprio=false with obs=states")
     if cfg.reward == "dense_raw" and suite != "adroit":
         raise UserError("reward=dense_raw (the reward as gymnasium-robotics ships it) exists for adroit tasks only")
-
-
-def _validate_objectives(cfg):
-    if cfg.srl.T < 1:
-        raise UserError(f"srl.T={cfg.srl.T} must be at least 1 (the number of unrolled weak-operator steps)")
-    for key in ("srl.coef", "srl.mu_c", "srl.c1", "srl.fixed_sigma", "dbc.coef"):
-        if OmegaConf.select(cfg, key) < 0:
-            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be zero or more")
-    for key in ("srl.model_hidden_dim", "srl.noise_hidden_dim", "dbc.model_hidden_dim"):
-        if OmegaConf.select(cfg, key) < 1:
-            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be at least 1")
-    for key in ("drm.expectile", "drm.dormant_threshold", "drm.dormant_std_scale", "drm.target_dormant_ratio",
-                "drm.target_lambda",
-                "drm.min_perturb_factor", "drm.max_perturb_factor"):
-        if not 0 <= OmegaConf.select(cfg, key) <= 1:
-            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must lie in [0, 1]")
-    if cfg.drm.min_perturb_factor > cfg.drm.max_perturb_factor:
-        raise UserError(f"drm.min_perturb_factor={cfg.drm.min_perturb_factor} exceeds drm.max_perturb_factor="
-                        f"{cfg.drm.max_perturb_factor}: lower the first or raise the second")
-    for key in ("kemertas.coef", "kemertas.c_r", "kemertas.ir_weight", "kemertas.ir_max", "kemertas.id_weight"):
-        if OmegaConf.select(cfg, key) < 0:
-            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be zero or more")
-    c_t = cfg.discount if cfg.kemertas.c_t is None else cfg.kemertas.c_t
-    if not 0 <= c_t < 1:
-        raise UserError(f"kemertas.c_t={c_t} must lie in [0, 1) (the ball's radius is c_R / (2 (1 - c_T)))")
-    if cfg.backbone.name == "sac":
-        if cfg.agent.name == "drm":
-            raise UserError("agent=drm is a mechanism of the DrQ-v2 backbone: drop backbone=sac")
-        if cfg.proprio:
-            raise UserError("the SAC backbone fuses no proprioception: pass proprio=false with backbone=sac")
-    for key in ("sac.actor_update_freq", "sac.target_update_freq"):
-        if OmegaConf.select(cfg, key) < 1:
-            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be at least 1")
-    if cfg.sac.init_temperature <= 0 or not 0 < cfg.sac.encoder_tau <= 1:
-        raise UserError("sac.init_temperature must be positive and sac.encoder_tau in (0, 1]")
-    if cfg.sac.action_scale <= 0:
-        raise UserError(f"sac.action_scale={cfg.sac.action_scale} must be positive")
-    _validate_kemertas_norm(cfg, c_t)
-    if cfg.drm.perturb_interval < 1:
-        raise UserError(f"drm.perturb_interval={cfg.drm.perturb_interval} must be at least 1 agent step")
-    for key in ("srl.model_batch_size", "dbc.model_batch_size"):
-        if OmegaConf.select(cfg, key) < 0:
-            raise UserError(f"{key}={OmegaConf.select(cfg, key)} must be zero (the whole batch) or more")
-
-
-def _validate_kemertas_norm(cfg, c_t):
-    """Their norm constraint must be able to bind: a tanh trunk's latent has a norm of at most sqrt(feature_dim)."""
-    kem = cfg.kemertas
-    if cfg.agent.name != "kemertas" or not kem.max_norm or cfg.backbone.name != "drqv2":
-        return
-    radius = 0.5 * kem.c_r / (1.0 - c_t)
-    reach = cfg.feature_dim ** 0.5
-    if kem.latent in ("trunk", "head") and radius >= reach:
-        raise UserError(f"kemertas.max_norm=true projects onto a ball of radius {radius:g}, which the tanh latent "
-                        f"kemertas.latent={kem.latent} (norm at most sqrt(feature_dim) = {reach:.2f}) never leaves: "
-                        "use kemertas.latent=pretanh (the default) or encoder, or kemertas.max_norm=false")
 
 
 def _quote_call(override):
@@ -439,7 +273,7 @@ def _explain_hydra(error, overrides):
     for override in overrides:
         key = override.partition("=")[0].lstrip("+~")
         if key not in ("agent", "task") and not _is_config_key(key):
-            return f"unknown config key {key!r}: the keys are listed in the README under 'Config keys'"
+            return f"unknown config key {key!r}: the keys are listed in docs/config-keys.md (srl keys)"
     return f"the configuration does not compose: {str(error).strip().splitlines()[0]}"
 
 

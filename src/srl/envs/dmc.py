@@ -1,6 +1,6 @@
 """DeepMind Control from pixels (or states), as DrQ-v2 sets it up.
 
-``domain_task`` splits at the first '_' (``cup`` means ``ball_in_cup``); names outside the suite go to
+``domain_task`` splits after the longest domain of the suite it starts with (``cup`` means ``ball_in_cup``); names outside the suite go to
 ``dm_control.manipulation`` (``reach_duplo`` -> ``reach_duplo_vision``). Camera 2 for quadruped, 0 otherwise.
 Action repeat sums rewards weighted by the running discount and stops early at the end of an episode.
 """
@@ -18,9 +18,13 @@ from dm_control.mujoco.engine import Camera  # noqa: E402
 _DOMAIN_ALIASES = {"cup": "ball_in_cup"}
 
 
+_DOMAINS = sorted({domain for domain, _ in suite.ALL_TASKS} | set(_DOMAIN_ALIASES), key=len, reverse=True)
+
+
 def split_name(name):
-    domain, _, task = name.partition("_")
-    return _DOMAIN_ALIASES.get(domain, domain), task
+    """``point_mass_easy`` -> (point_mass, easy); a name of no known domain splits at its first '_'."""
+    domain = next((d for d in _DOMAINS if name.startswith(d + "_")), name.partition("_")[0])
+    return _DOMAIN_ALIASES.get(domain, domain), name[len(domain) + 1:]
 
 
 def is_known(name):

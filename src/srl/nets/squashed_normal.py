@@ -7,7 +7,7 @@ Kemertas et al. use it, with the action scaled to [-scale, scale] (their pendulu
 
 DBC's and Kemertas et al.'s code writes the correction as log(relu(1 - a^2) + 1e-6) (``log_det="capped"``),
 which stops at log(1e-6) = -13.8 for |u| > ~7; the identity above (``log_det="exact"``) is the same function
-where that one is accurate. The SAC backbone (srl/agents/sac.py) uses it, capped by default as they do.
+where that one is accurate. The SAC backbone (srl/agents/backbones/sac.py) uses it, capped by default as they do.
 """
 
 import math

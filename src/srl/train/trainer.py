@@ -16,7 +16,8 @@ import torch
 from omegaconf import OmegaConf
 from tqdm import tqdm
 
-from srl.agents import make_agent
+from srl.agents import make_agent, methods
+from srl.agents.backbones.sac import SACConfig
 from srl.config import Config
 from srl.data.replay import ReplayBuffer
 from srl.envs import FrameStack, make_env, proprio_dim
@@ -31,12 +32,11 @@ EVAL_SEED_OFFSET = 10_000  # evaluation episodes start from other initial states
 RESUMABLE_KEYS = {"num_train_frames", "device", "replay_device", "save_video", "use_tb", "save_checkpoint",
                   "checkpoint_every_frames", "runs_dir", "num_eval_episodes", "eval_every_frames",
                   "compile", "cuda_graphs", "capturable", "device_pipeline", "env_processes"}
-AGENT_SECTIONS = {"srl", "dbc", "drm", "kemertas"}  # config sections read by one agent only
 # Keys added after runs were made with the behaviour they now switch: a run whose config lacks one had this
 # value, not today's default (relaunching it with today's default is another run, and is refused as one).
-ABSENT_MEANS = {"metaworld_goals": "mt1", "dbc.encoder_step": "summed", "kemertas.encoder_step": "summed",
-                "srl.encoder_step": "summed", "sac.cadence": "updates", "sac.fresh_actor_latent": False,
-                "sac.action_scale": 1.0, "sac.log_det": "exact"}
+ABSENT_MEANS = {"metaworld_goals": "mt1",
+                **{f"sac.{key}": value for key, value in SACConfig.ABSENT_MEANS.items()},
+                **{f"{m.name}.{key}": value for m in methods().values() for key, value in m.absent_means.items()}}
 
 
 def _flat(tree, prefix=""):
@@ -89,7 +89,8 @@ class Trainer:
                 raise UserError(f"{self.run_dir} holds an Adroit run from an earlier srl, whose dense reward was "
                                 "not yet on DrM's scale: pass experiment=<new name> for a new run")
             # Another method's section (srl.*, dbc.*, drm.*) does not change this run.
-            ignored = RESUMABLE_KEYS | (AGENT_SECTIONS - {self.cfg.agent.name}) | (
+            sections = {m.name for m in methods().values() if m.section is not None}
+            ignored = RESUMABLE_KEYS | (sections - {self.cfg.agent.name}) | (
                 {"sac"} if self.cfg.backbone.name != "sac" else set())
             changed = [k for k in sorted(set(previous) | set(resolved)) if k.split(".")[0] not in ignored
                        and previous.get(k, defaults.get(k)) != resolved.get(k)]

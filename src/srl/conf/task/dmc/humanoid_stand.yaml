@@ -1,8 +1,8 @@
 # @package _global_
 # DeepMind Control humanoid_stand, DrQ-v2's 'hard' preset.
+defaults:
+  - /preset/hard
 task_name: dmc/humanoid_stand
-num_train_frames: 30100000
-stddev_schedule: 'linear(1.0,0.1,2000000)'
 lr: 8e-5
 feature_dim: 100
 drm:  # DrM's per-task perturbation bound (spec 7.2); read by agent=drm only

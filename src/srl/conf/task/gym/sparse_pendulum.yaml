@@ -20,4 +20,4 @@ kemertas:  # their configuration for this task (spec 5.3-5.5, ambiguity 24: norm
   ir_max: 0.1
   id_weight: 0.1
 sac:  # read by backbone=sac only
-  action_scale: 2.0  # log pi of the torque in [-2, 2], as [KEM]'s pendulum computes it (srl/agents/sac.py)
+  action_scale: 2.0  # log pi of the torque in [-2, 2], as [KEM]'s pendulum computes it (srl/agents/backbones/sac.py)

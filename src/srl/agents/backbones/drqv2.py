@@ -9,9 +9,9 @@ Per update, on a batch (s_t, a_t, R_t, Gamma_t, s_{t+n}) whose frames are augmen
     Qbar <- tau Q + (1 - tau) Qbar
 
 Objectives add their losses to L_Q before the one backward, reading the same h and z (computed once), or
-step the encoder on their own after or before the critic's step (``encoder_step``, srl/agents/objective.py;
+step the encoder on their own after or before the critic's step (``encoder_step``, srl/agents/objectives/base.py;
 ``Backbone.learn`` orders the steps); the actor reads sg h of the critic's encoding and never trains the
-encoder. A mechanism (srl/agents/mechanism.py: DrM) changes the std, the
+encoder. A mechanism (srl/agents/mechanisms/base.py: DrM) changes the std, the
 bootstrap value and when the networks are reset, through hooks called in the order that file gives.
 With ``proprio_dim`` > 0 (Adroit's hand state, ambiguity 20) actor and critic fuse q_t (q_{t+n} in the
 target) after their trunks, DrM's way; z stays the image feature.
@@ -27,8 +27,8 @@ import copy
 import torch
 import torch.nn.functional as F
 
-from srl.agents.backbone import Backbone, adam_options
-from srl.agents.objective import Encoded
+from srl.agents.backbones.base import Backbone, adam_options
+from srl.agents.objectives.base import Encoded
 from srl.data.augment import random_shift
 from srl.errors import UserError
 from srl.nets.actor_critic import Actor, Critic, TruncatedNormal, trunk_forward

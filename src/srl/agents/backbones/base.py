@@ -58,7 +58,7 @@ class Backbone:
     @property
     def encoder_step(self):
         """Where the objectives' encoder step goes: summed with the critic's, or a step of its own after or before
-        it (srl/agents/objective.py); one place for all of an agent's objectives."""
+        it (srl/agents/objectives/base.py); one place for all of an agent's objectives."""
         steps = {objective.encoder_step for objective in self.objectives}
         if len(steps) > 1:
             raise ValueError(f"the objectives of one agent must share their encoder step, not {sorted(steps)}")

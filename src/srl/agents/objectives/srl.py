@@ -13,13 +13,49 @@ through the critic. In joint mode E[L_SRL] = (d - mu_c - gamma W)^2 + f_theta^2 
 f_theta towards zero (spec 8.3, ambiguity 5): the ``f_theta`` column of train.csv shows how fast.
 """
 
+from dataclasses import dataclass
+
 import torch
 
-from srl.agents.latents import LatentSpace
-from srl.agents.objective import Objective
+from srl.agents.objectives.base import ENCODER_STEPS, Objective
+from srl.agents.objectives.latents import LATENTS, LatentSpace
+from srl.agents.registry import Method, register
 from srl.bisim.metric import latent_distance, pair_permutation, w2_diagonal_gaussian, weak_bisim_target
 from srl.nets.latent_model import LatentModel
 from srl.nets.noise import NoiseNetwork
+from srl.schema import key
+
+
+DISTANCES = ("l2", "l1", "huber_elementwise")
+
+
+@dataclass
+class SRLConfig:
+    """SRL's keys: Table 3's defaults, and the alternatives each reading of the paper leaves open."""
+
+    coef: float = key(1.0, "weight of L_SRL; Algorithm 1 has none, DBC and Kemertas et al. use 0.5", least=0)
+    T: int = key(2, "unrolled steps of the weak operator in the target (Table 3)", least=1)
+    mu_c: float = key(0.5, "the margin's fixed mean (Table 3)", least=0)
+    # C_1 enters no loss: Assumption A.1 (E r <= C_1 before success) is what makes mu_c >= 2 C_1 >= |E r_i - E r_j|,
+    # the condition of Theorems 4.4 and 4.5. Kept so a run records the assumption it was configured under.
+    c1: float = key(0.1, "C_1 of Assumption A.1; recorded, enters no loss", least=0)
+    latent: str = key("trunk", "the representation shaped: the critic trunk, its pre-tanh LayerNorm output, a head "
+                      "of its own, or the encoder output", choices=LATENTS)
+    encoder_step: str = key("summed", "its encoder step: summed with the critic's (one backward), or its own "
+                            "Adam step after or before the critic's", choices=ENCODER_STEPS)
+    distance: str = key("l2", "d(z_i, z_j): L2 (appendix D.1), L1, or DBC's element-wise smooth-L1 with "
+                        "per-dimension W2 and shared margins", choices=DISTANCES)
+    target: str = key("unrolled", "the target: T unrolled steps, consecutive pairs, or the mean margin",
+                      choices=("unrolled", "consecutive", "mean_margin"))
+    eps_mode: str = key("joint", "f_theta: trained jointly through the target, fixed at fixed_sigma, or fit by "
+                        "its own Gaussian NLL", choices=("joint", "fixed", "nll"))
+    fixed_sigma: float = key(0.1, "the margin's std when eps_mode=fixed", least=0)
+    model: str = key("deterministic", "latent model: deterministic (MSE, Algorithm 1 line 15) or probabilistic "
+                     "(Gaussian NLL; W2 in the target)", choices=("deterministic", "probabilistic"))
+    model_hidden_dim: int = key(512, "latent model width", least=1)
+    noise_hidden_dim: int = key(256, "f_theta width", least=1)
+    model_batch_size: int = key(64, "rows whose next observation trains the latent model (one extra no-grad "
+                                "encoder pass on them; 0 = all, about +21% update time on pixels)", least=0)
 
 
 class SRLObjective(Objective):
@@ -102,3 +138,9 @@ class SRLObjective(Objective):
                         - self.gamma * w2_diagonal_gaussian(mu, sigma, mu[perm], sigma[perm]))
         f = self.noise(frozen, frozen[perm]).float()
         return (f.log() + residual.pow(2) / (2 * f.pow(2))).mean()
+
+
+register(Method(name="srl", section=SRLConfig, diagnostic="srl_loss",
+                summary="the reward-free weak bisimulation metric: a Gaussian margin, a latent model, a T-step target",
+                objectives=lambda cfg, repr_dim, action_dim: [SRLObjective(cfg, repr_dim, action_dim)],
+                lookahead=lambda cfg: cfg.srl.T, absent_means={"encoder_step": "summed"}))

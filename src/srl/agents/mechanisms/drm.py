@@ -18,13 +18,52 @@ online Q values left attached in L_V (they are detached here; the gradient they 
 MetaWorld's and Adroit's differences are configuration (their task presets' ``drm:`` sections).
 """
 
+from dataclasses import dataclass
+
 import torch
 
-from srl.agents.dormant import (
+from srl.agents.mechanisms.dormant import (
     DormantMonitor, dormant_std, expectile_loss, perturb_factor, perturb_linear_, target_lambda,
 )
-from srl.agents.mechanism import Mechanism
+from srl.agents.mechanisms.base import Mechanism
+from srl.agents.registry import Method, register
+from srl.errors import UserError
 from srl.nets.actor_critic import ValueNet
+from srl.schema import key
+
+
+@dataclass
+class DrMConfig:
+    """DrM's keys, DMC defaults from its code at HEAD (agents/drm.py); the metaworld, adroit and humanoid task
+    presets set DrM's values for those (their drm: sections)."""
+
+    dormant_threshold: float = key(0.025, "a unit is dormant below this fraction of its layer's mean |output|",
+                                   least=0, most=1)
+    target_dormant_ratio: float = key(0.2, "beta*: the centre of the std and lambda sigmoids, the awakening bar",
+                                      least=0, most=1)
+    dormant_temp: float = key(10.0, "kappa of sigma(beta) = c / (1 + exp(-kappa (beta - beta*)))")
+    dormant_std_scale: float = key(1.0, "c: 1 in DrM at HEAD (agents/drm.py, drm_mw.py, drm_adroit.py); its first "
+                                   "commit had 0.8 on DMC", least=0, most=1)
+    target_lambda: float = key(0.6, "lambda*: the most weight the expectile value gets in the critic target",
+                               least=0, most=1)
+    lambda_temp: float = key(50.0, "kappa_lambda of lambda(beta) = lambda* / (1 + exp(kappa_lambda (beta - beta*)))")
+    lambda_mode: str = key("dormant", "dormant (DMC, Adroit: lambda(beta)) or constant (MetaWorld: lambda*)",
+                           choices=("dormant", "constant"))
+    expectile: float = key(0.9, "tau_e of the value's expectile regression (Adroit 0.7, door 0.6)", least=0, most=1)
+    perturb_interval: int = key(100_000, "agent steps between perturbations", least=1)
+    perturb_rate: float = key(2.0, "alpha = clip(1 - rate beta, min_perturb_factor, max_perturb_factor)")
+    min_perturb_factor: float = key(0.2, "the least perturbation factor", least=0, most=1)
+    max_perturb_factor: float = key(1.0, "the largest: per task in DrM, DMC 0.6-1.0, MetaWorld 0.95, Adroit 0.9",
+                                    least=0, most=1)
+    awaken_after_seed: bool = key(True, "awakening only after the seed phase (DMC, Adroit; DrM's MetaWorld omits it)")
+    critic_head: str = key("mlp", "mlp (DrQ-v2's) or dropout_layernorm (DrM's MetaWorld Q heads)",
+                           choices=("mlp", "dropout_layernorm"))
+
+
+def check(cfg):
+    if cfg.drm.min_perturb_factor > cfg.drm.max_perturb_factor:
+        raise UserError(f"drm.min_perturb_factor={cfg.drm.min_perturb_factor} exceeds drm.max_perturb_factor="
+                        f"{cfg.drm.max_perturb_factor}: lower the first or raise the second")
 
 
 class DrMMechanism(Mechanism):
@@ -106,3 +145,11 @@ class DrMMechanism(Mechanism):
         loss.backward()
         self.optimizer.step()
         return {"drm_value_loss": loss.detach(), "drm_value": value.detach().mean()}
+
+
+register(Method(name="drm", section=DrMConfig, diagnostic="drm_value_loss", check=check,
+                summary="the actor's dormant ratio steers exploration, an expectile value target and periodic "
+                        "perturbations (Xu et al. 2024)",
+                mechanism=lambda cfg, repr_dim, proprio_dim: DrMMechanism(cfg, repr_dim, proprio_dim),
+                backbones=("drqv2",), compiles=False,
+                backbone_options=lambda cfg: {"critic_head": cfg.drm.critic_head}))

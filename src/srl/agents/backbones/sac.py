@@ -31,18 +31,47 @@ the whole encoder, as Kemertas' MLP encoders do), and its convs see obs / 255 wi
 
 import copy
 import math
+from dataclasses import dataclass
 
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from srl.agents.backbone import Backbone
-from srl.agents.objective import Encoded
+from srl.agents.backbones.base import Backbone
+from srl.agents.objectives.base import Encoded
 from srl.bisim.norm import project_to_ball
 from srl.nets.actor_critic import mlp
 from srl.nets.encoders import PixelEncoder
 from srl.nets.init import weight_init
 from srl.nets.squashed_normal import SquashedNormal, bounded_log_std
+from srl.schema import key
+
+
+@dataclass
+class SACConfig:
+    """The SAC backbone's own keys, Kemertas et al.'s gym defaults; conf/backbone/sac.yaml also sets lr 1e-3,
+    hidden_dim 256, critic_target_tau 0.005, nstep 1 and update_every_steps 1, as they do."""
+
+    init_temperature: float = key(0.01, "initial alpha", above=0)
+    alpha_lr: float = key(1e-3, "the temperature's Adam rate")
+    alpha_beta: float = key(0.9, "Adam's beta1 for the temperature (DBC's cluster runs: 0.5)")
+    actor_update_freq: int = key(2, "updates (or env steps, see cadence) between actor and temperature steps",
+                                 least=1)
+    target_update_freq: int = key(2, "between target EMAs", least=1)
+    encoder_tau: float = key(0.005, "EMA rate of the target encoder (DBC: 0.05)", above=0, most=1)
+    burst: bool = key(True, "as many updates as seed steps when the seed phase ends")
+    cadence: str = key("env_steps", "what the actor and target cadences count: env_steps, as their update(step) "
+                       "does (so the burst steps the actor every update), or updates",
+                       choices=("env_steps", "updates"))
+    fresh_actor_latent: bool = key(True, "the actor reads the encoder after its steps (theirs); false: the "
+                                   "critic's input")
+    action_scale: float = key(1.0, "log pi of the action on the environment's scale, log pi(a / scale) - |A| log "
+                              "scale (their pendulum: torques of [-2, 2], its preset sets 2)", above=0)
+    log_det: str = key("capped", "the tanh correction: capped, their log(relu(1 - a^2) + 1e-6), or exact",
+                       choices=("capped", "exact"))
+    # Keys added after runs were made: the value such a run had (the trainer's resume check).
+    ABSENT_MEANS = {"cadence": "updates", "fresh_actor_latent": False, "action_scale": 1.0, "log_det": "exact"}
+
 
 
 class SACEncoder(nn.Module):

@@ -1,6 +1,6 @@
 """Kemertas & Aumentado-Armstrong (2021): DBC's objective, generalised and constrained (spec/algorithms.md 5).
 
-On top of DBC's losses (srl/agents/dbc.py), with M = c_R / (2 (1 - c_T)) and proj(x) = x / max(1, ||x|| / M):
+On top of DBC's losses (srl/agents/objectives/dbc.py), with M = c_R / (2 (1 - c_T)) and proj(x) = x / max(1, ||x|| / M):
 
     z = proj(z(s_t)),  mu = proj(mu(z, a_t)),  z' = proj(sg z(s_{t+1}))           (max_norm=true, "normed")
     target = c_R d_r(r_i, r_j) + c_T d_P(P_i, P_j)                                   (DBC: c_R = 1, c_T = gamma)
@@ -23,12 +23,61 @@ psi-encoder and annealing variants of the intrinsic reward (off in their runs), 
 ``normalize_by_mu_bd`` path of their train.py (spec 5.6).
 """
 
+from dataclasses import dataclass
+from typing import Optional
+
 import torch
 import torch.nn.functional as F
 
-from srl.agents.dbc import DBCObjective
+from srl.agents.objectives.base import ENCODER_STEPS
+from srl.agents.objectives.dbc import DBCConfig, DBCObjective, MODELS
+from srl.agents.objectives.latents import LATENTS
+from srl.agents.registry import Method, register
+from srl.errors import UserError
+from srl.schema import key
 from srl.bisim.norm import InverseDynamics, intrinsic_reward, max_norm, project_to_ball
 from srl.bisim.metric import w2_diagonal_gaussian
+
+
+@dataclass
+class KemertasConfig(DBCConfig):
+    """Their keys on top of DBC's (the same names), defaults from RobustBisimulation."""
+
+    latent: str = key("pretanh", "the representation shaped; pretanh is their encoder's output, DBC's, no tanh "
+                      "(encoder.py)", choices=LATENTS)
+    encoder_step: str = key("after", "their second encoder step, after the critic's (agent/bisim_agent.py, update)",
+                            choices=ENCODER_STEPS)
+    model: str = key("deterministic", "their default transition model", choices=MODELS)
+    c_r: float = key(1.0, "c_R, the weight of the reward distance in the target", least=0)
+    c_t: Optional[float] = key(None, "c_T, the weight of the transition distance; null = the discount (DBC's)")
+    max_norm: bool = key(False, "project embeddings and predicted means onto the ball of radius c_R / (2 (1 - c_T)) "
+                         "(their normed variant)")
+    ir_weight: float = key(0.0, "w_IR of the forward-model intrinsic reward (their gym presets: 2.0 cartpole, "
+                           "0.1 pendulum)", least=0)
+    ir_max: float = key(0.1, "the intrinsic reward's clip", least=0)
+    id_weight: float = key(0.0, "weight of the inverse-dynamics regulariser (1.0 cartpole, 0.1 pendulum)", least=0)
+
+
+def check(cfg):
+    """c_T must leave a finite ball, and the ball must be able to bind on the DrQ-v2 backbone's latent."""
+    kem = cfg.kemertas
+    c_t = cfg.discount if kem.c_t is None else kem.c_t
+    if not 0 <= c_t < 1:
+        raise UserError(f"kemertas.c_t={c_t} must lie in [0, 1) (the ball's radius is c_R / (2 (1 - c_T)))")
+    if cfg.agent.name != "kemertas" or not kem.max_norm or cfg.backbone.name != "drqv2":
+        return
+    radius = max_norm(kem.c_r, c_t)
+    reach = cfg.feature_dim ** 0.5  # a tanh latent's norm is at most sqrt(feature_dim)
+    if kem.latent in ("trunk", "head") and radius >= reach:
+        raise UserError(f"kemertas.max_norm=true projects onto a ball of radius {radius:g}, which the tanh latent "
+                        f"kemertas.latent={kem.latent} (norm at most sqrt(feature_dim) = {reach:.2f}) never leaves: "
+                        "use kemertas.latent=pretanh (the default) or encoder, or kemertas.max_norm=false")
+
+
+def encoder_radius(cfg):
+    """On the SAC backbone their normed encoder projects onto the ball itself."""
+    kem = cfg.kemertas
+    return max_norm(kem.c_r, cfg.discount if kem.c_t is None else kem.c_t) if kem.max_norm else None
 
 
 class KemertasObjective(DBCObjective):
@@ -106,3 +155,10 @@ class KemertasObjective(DBCObjective):
         next_z = self.project(self.latent.frozen(agent, next_obs, augment=False))
         mu, _ = self.predict(z, action)
         return self.ir_weight * float(intrinsic_reward(mu, next_z, self.ir_max))
+
+
+register(Method(name="kemertas", section=KemertasConfig, diagnostic="kemertas_loss", check=check,
+                summary="DBC with c_R/c_T weights, a norm constraint, an intrinsic reward and inverse dynamics "
+                        "(Kemertas & Aumentado-Armstrong 2021)",
+                objectives=lambda cfg, repr_dim, action_dim: [KemertasObjective(cfg, repr_dim, action_dim)],
+                encoder_radius=encoder_radius, absent_means={"encoder_step": "summed"}))

@@ -10,7 +10,7 @@ hook-based monitor, so that the DrM mechanism of the backbone can be written nex
     lambda(beta) = lambda* / (1 + exp(kappa_lambda (beta - beta*)))             weight of V in the critic target
     L_V     = mean( |tau_e - 1[u > 0]| u^2 ),  u = V(sg h) - min_k Q_k(sg h, a)   expectile regression
 
-DrM's mechanism (srl/agents/drm.py) is built from these.
+DrM's mechanism (srl/agents/mechanisms/drm.py) is built from these.
 """
 
 import contextlib

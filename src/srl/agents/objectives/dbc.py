@@ -17,14 +17,38 @@ per update, on the critic loss and then, recomputed with the updated encoder, on
 Adam of its own (agent/bisim_agent.py ``update``; ``dbc.encoder_step=after``).
 """
 
+from dataclasses import dataclass
+
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from srl.agents.latents import LatentSpace
-from srl.agents.objective import Objective
+from srl.agents.objectives.base import ENCODER_STEPS, Objective
+from srl.agents.objectives.latents import LATENTS, LatentSpace
+from srl.agents.objectives.srl import DISTANCES
+from srl.agents.registry import Method, register
 from srl.bisim.metric import latent_distance, pair_permutation, w2_diagonal_gaussian, w2_per_dimension
 from srl.nets.latent_model import LatentModel
+from srl.schema import key
+
+MODELS = ("deterministic", "probabilistic")
+
+
+@dataclass
+class DBCConfig:
+    """DBC's keys, defaults from deep_bisim4control."""
+
+    coef: float = key(0.5, "bisim_coef; the transition and reward losses have weight 1", least=0)
+    latent: str = key("pretanh", "the representation shaped; pretanh is DBC's embedding, LN(Linear(h)) with no "
+                      "tanh (encoder.py)", choices=LATENTS)
+    encoder_step: str = key("after", "DBC's second encoder step, after the critic's, with an Adam of its own "
+                            "(agent/bisim_agent.py, update)", choices=ENCODER_STEPS)
+    distance: str = key("huber_elementwise", "DBC's element-wise smooth-L1; l1 is the paper's form",
+                        choices=DISTANCES)
+    model: str = key("probabilistic", "transition model: DBC's local runs; deterministic is its code default",
+                     choices=MODELS)
+    model_hidden_dim: int = key(512, "transition model width", least=1)
+    model_batch_size: int = key(0, "rows whose next observation trains the model (0 = all, as DBC)", least=0)
 
 
 class DBCObjective(Objective):
@@ -95,3 +119,10 @@ class DBCObjective(Objective):
         """W2 between the pair's predicted next-latent Gaussians: per dimension for the element-wise distance."""
         w2 = w2_per_dimension if self.distance == "huber_elementwise" else w2_diagonal_gaussian
         return w2(mu, sigma, mu[perm], sigma[perm])
+
+
+register(Method(name="dbc", section=DBCConfig, diagnostic="dbc_loss",
+                summary="bisimulation with the reward difference, a probabilistic model and a reward decoder "
+                        "(Zhang et al. 2021)",
+                objectives=lambda cfg, repr_dim, action_dim: [DBCObjective(cfg, repr_dim, action_dim)],
+                absent_means={"encoder_step": "summed"}))

@@ -1,6 +1,6 @@
 """The backbone's second plug-in point: mechanisms, which change its own learning rule.
 
-An :class:`~srl.agents.objective.Objective` adds a loss; a mechanism changes what the backbone does with
+An :class:`~srl.agents.objectives.base.Objective` adds a loss; a mechanism changes what the backbone does with
 its losses, as DrM does: how much it explores, what the critic's target is, when the networks are reset.
 ``DrQV2Agent.update`` calls the hooks in this order, around its own steps:
 

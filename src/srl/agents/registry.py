@@ -1,0 +1,68 @@
+"""Methods: what ``agent=<name>`` trains. Each method file registers one :class:`Method` record, and everything
+that depends on the method (the config's sections and checks, ``make_agent``, the trainer's resume rules, the
+method-matrix test) reads the records.
+
+A new method is a module in ``srl/agents/objectives/`` (a loss added to the backbone's) or
+``srl/agents/mechanisms/`` (a change to the backbone's own rule) that ends with ``register(Method(...))``, plus
+``conf/agent/<name>.yaml``: the modules of both packages are imported when the registry is first read.
+"""
+
+import importlib
+import pkgutil
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+
+def _no_objectives(cfg, repr_dim, action_dim):
+    return []
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str  # agent=<name>, and the name of its config section
+    summary: str  # one line: what it adds to the backbone, and whose it is
+    section: Optional[type] = None  # the dataclass of cfg.<name>: its keys, defaults, help and allowed values
+    objectives: Callable = _no_objectives  # (cfg, repr_dim, action_dim) -> [Objective, ...]
+    mechanism: Optional[Callable] = None  # (cfg, repr_dim, proprio_dim) -> Mechanism
+    backbones: tuple = ("drqv2", "sac")  # the backbones it runs on
+    compiles: bool = True  # whether compile=true can run its update
+    # (cfg) -> None, raising UserError: rules between its keys (checked whichever method runs) and the
+    # combinations it refuses when it runs.
+    check: Optional[Callable] = None
+    lookahead: Callable = lambda cfg: 1  # replay steps past s_t one sample needs (SRL: its T)
+    backbone_options: Callable = lambda cfg: {}  # extra keywords of the DrQ-v2 backbone (DrM's critic head)
+    encoder_radius: Callable = lambda cfg: None  # the ball the SAC encoder projects onto (Kemertas' normed encoder)
+    diagnostic: str = "critic_loss"  # a train.csv column its updates write (the method-matrix test reads it)
+    # Keys of its section added after runs were made: the value such a run had (the trainer's resume check).
+    absent_means: dict = field(default_factory=dict)
+
+
+_METHODS = {}
+_PACKAGES = ("srl.agents.objectives", "srl.agents.mechanisms")
+_discovered = False
+
+
+def register(method):
+    if method.name in _METHODS:
+        raise ValueError(f"two methods are named {method.name!r}")
+    _METHODS[method.name] = method
+    return method
+
+
+def methods():
+    """Every registered method by name, the backbone alone (``drqv2``) first."""
+    global _discovered
+    if not _discovered:
+        _discovered = True
+        for package_name in _PACKAGES:
+            package = importlib.import_module(package_name)
+            for module in pkgutil.iter_modules(package.__path__):
+                importlib.import_module(f"{package_name}.{module.name}")
+    return dict(_METHODS)
+
+
+def method(name):
+    return methods()[name]
+
+
+register(Method(name="drqv2", summary="the backbone alone: no representation objective (Yarats et al. 2021)"))
