@@ -61,6 +61,7 @@ def test_overrides_win_over_presets():
     (["no_such_key=1"], "unknown config key"),
     (["seed"], "key=value"),
     (["experiment=a/b"], "experiment"),
+    (["srl.mu_c=0.1"], "below 2 srl.c1"),
     (["replay_buffer_size=4", "batch_size=2"], "replay_buffer_size"),
 ])
 def test_bad_values_are_refused_with_one_sentence(overrides, words):

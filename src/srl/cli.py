@@ -1,4 +1,4 @@
-"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl plot <dir>``, ``srl stats <dir>``, ``srl similarity <run>``, ``srl heatmap <run>...``, ``srl sweep experiment=<grid>``, ``srl doctor``, ``srl theory check``."""
+"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl plot <dir>``, ``srl stats <dir>``, ``srl similarity <run>``, ``srl heatmap <run>...``, ``srl sweep experiment=<grid>``, ``srl keys``, ``srl doctor``, ``srl theory check``."""
 
 import argparse
 import os
@@ -53,13 +53,14 @@ def main(argv=None):
     heat.add_argument("--every", type=int, default=25, help="steps between the frames (default 25)")
     heat.add_argument("--out", help="image path (default: <first run>/heatmap.png)")
     sweep = commands.add_parser("sweep", help="run an experiment grid as Ray tasks, locally or on a cluster")
-    sweep.add_argument("overrides", nargs="+", help="experiment=<grid> (experiments/<grid>.yaml or a path), then "
+    sweep.add_argument("overrides", nargs="+", help="experiment=<grid> (one of srl's grids, experiments/<grid>.yaml of the working directory, or a path), then "
                        "key=value overrides for every run")
     sweep.add_argument("--address", help="join a Ray cluster: auto or host:port (default: a local instance)")
     sweep.add_argument("--dry-run", action="store_true", help="list the runs and what each would do")
     sweep.add_argument("--retries", type=int, default=3, help="retries of a run whose process dies (default 3)")
     sweep.add_argument("--runs-dir", default="runs", help="where the grid's runs go (default runs)")
     sweep.add_argument("--progress-every", type=float, default=30.0, help="seconds between progress lines")
+    commands.add_parser("keys", help="print the reference of every config key (docs/config-keys.md), from the schema")
     commands.add_parser("doctor", help="render one frame per installed suite; print GL backend and versions")
     theory = commands.add_parser("theory", help="check the paper's theory (Lemma 4.3, Theorems 4.4/4.5) on finite MDPs")
     theory.add_argument("action", choices=["check"])
@@ -99,6 +100,11 @@ def main(argv=None):
             return 0
         if args.command == "sweep":
             return _sweep(args)
+        if args.command == "keys":
+            from srl.config import keys_reference
+
+            print(keys_reference(), end="")
+            return 0
         if args.command == "doctor":
             from srl.doctor import doctor
 

@@ -36,6 +36,11 @@ def _bounds(least, above, most):
     return f"must be at most {most:g}"
 
 
+def _interval(least, above, most):
+    low = f"[{least:g}" if least is not None else f"({above:g}" if above is not None else "(-inf"
+    return f"{low}, {most:g}]" if most is not None else f"{low}, inf)"
+
+
 def check_values(cfg, schema):
     """Refuse, in one sentence, the first value of ``cfg`` outside what its field in ``schema`` allows."""
     for name, spec in walk(schema):
@@ -80,7 +85,7 @@ def reference(schema, sections):
         allowed = ", ".join(f"`{c}`" for c in spec.metadata.get("choices", ()))
         bounds = [spec.metadata.get(k) for k in ("least", "above", "most")]
         if not allowed and any(b is not None for b in bounds):
-            allowed = _bounds(*bounds).replace("must ", "")
+            allowed = _interval(*bounds)
         default = spec.default if spec.default is not MISSING else None
         rows.setdefault(head, []).append(f"| `{name}` | `{_shown(default)}` | {allowed} | "
                                          f"{spec.metadata.get('help', '')} |")

@@ -9,7 +9,7 @@ import torch
 from omegaconf import OmegaConf
 
 from srl.agents import make_agent
-from srl.config import Config, validate
+from srl.config import schema, validate
 from srl.envs import FrameStack, make_env, proprio_dim
 from srl.errors import UserError
 from srl.train import checkpoint
@@ -41,7 +41,7 @@ def load_trained(run_dir):
     if not state_path.is_file():
         raise UserError(f"{run_dir} has no checkpoint.pt (the run has not finished, or ran with "
                         "save_checkpoint=false): finish the run, or pass another one")
-    cfg = OmegaConf.merge(OmegaConf.structured(Config), OmegaConf.load(config_path))
+    cfg = OmegaConf.merge(OmegaConf.structured(schema()), OmegaConf.load(config_path))
     validate(cfg)
     OmegaConf.set_readonly(cfg, True)
     env = make_env(cfg, cfg.seed + EVAL_SEED_OFFSET, evaluation=True)

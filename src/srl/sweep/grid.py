@@ -21,6 +21,7 @@ import copy
 import itertools
 import re
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 from omegaconf import OmegaConf
@@ -63,14 +64,18 @@ class Grid:
     runs: list = field(default_factory=list)
 
 
+def shipped_grids():
+    """The grids that come with srl (package data: ``srl/experiments/*.yaml``), found from a checkout or a wheel."""
+    return Path(str(resources.files("srl") / "experiments"))
+
+
 def find_grid(name):
-    """A grid file: a path, or ``experiments/<name>.yaml`` of the working directory or of this checkout."""
-    candidates = [Path(name), Path("experiments") / f"{name}.yaml",
-                  Path(__file__).resolve().parents[3] / "experiments" / f"{name}.yaml"]
+    """A grid file: a path, ``experiments/<name>.yaml`` of the working directory (a user's own), or one of srl's."""
+    candidates = [Path(name), Path("experiments") / f"{name}.yaml", shipped_grids() / f"{name}.yaml"]
     for path in candidates:
         if path.is_file():
             return path
-    known = sorted(p.stem for p in (Path(__file__).resolve().parents[3] / "experiments").glob("*.yaml"))
+    known = sorted(p.stem for p in shipped_grids().glob("*.yaml"))
     raise UserError(f"no experiment grid {name!r}: pass a YAML file or one of {', '.join(known) or 'none found'}")
 
 

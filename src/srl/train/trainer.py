@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from srl.agents import make_agent, methods
 from srl.agents.backbones.sac import SACConfig
-from srl.config import Config
+from srl.config import schema
 from srl.data.replay import ReplayBuffer
 from srl.envs import FrameStack, make_env, proprio_dim
 from srl.envs.vector import EnvGroup, env_seed
@@ -84,7 +84,7 @@ class Trainer:
             # A key the run's config lacks was added by a later version of srl: the run had its default.
             absent = {k: v for k, v in ABSENT_MEANS.items()
                       if k != "metaworld_goals" or self.cfg.task_name.startswith("metaworld/")}
-            defaults = {**_flat(OmegaConf.to_container(OmegaConf.structured(Config))), **absent}
+            defaults = {**_flat(OmegaConf.to_container(OmegaConf.structured(schema()))), **absent}
             if self.cfg.task_name.startswith("adroit/") and "proprio" not in previous:
                 raise UserError(f"{self.run_dir} holds an Adroit run from an earlier srl, whose dense reward was "
                                 "not yet on DrM's scale: pass experiment=<new name> for a new run")

@@ -21,6 +21,7 @@ from srl.agents.objectives.base import ENCODER_STEPS, Objective
 from srl.agents.objectives.latents import LATENTS, LatentSpace
 from srl.agents.registry import Method, register
 from srl.bisim.metric import latent_distance, pair_permutation, w2_diagonal_gaussian, weak_bisim_target
+from srl.errors import UserError
 from srl.nets.latent_model import LatentModel
 from srl.nets.noise import NoiseNetwork
 from srl.schema import key
@@ -37,8 +38,9 @@ class SRLConfig:
     T: int = key(2, "unrolled steps of the weak operator in the target (Table 3)", least=1)
     mu_c: float = key(0.5, "the margin's fixed mean (Table 3)", least=0)
     # C_1 enters no loss: Assumption A.1 (E r <= C_1 before success) is what makes mu_c >= 2 C_1 >= |E r_i - E r_j|,
-    # the condition of Theorems 4.4 and 4.5. Kept so a run records the assumption it was configured under.
-    c1: float = key(0.1, "C_1 of Assumption A.1; recorded, enters no loss", least=0)
+    # the condition of Theorems 4.4 and 4.5, which the config checks.
+    c1: float = key(0.1, "C_1 of Assumption A.1, the reward bound before success; enters no loss, mu_c >= 2 C_1 "
+                    "is checked", least=0)
     latent: str = key("trunk", "the representation shaped: the critic trunk, its pre-tanh LayerNorm output, a head "
                       "of its own, or the encoder output", choices=LATENTS)
     encoder_step: str = key("summed", "its encoder step: summed with the critic's (one backward), or its own "
@@ -56,6 +58,14 @@ class SRLConfig:
     noise_hidden_dim: int = key(256, "f_theta width", least=1)
     model_batch_size: int = key(64, "rows whose next observation trains the latent model (one extra no-grad "
                                 "encoder pass on them; 0 = all, about +21% update time on pixels)", least=0)
+
+
+def check(cfg):
+    """The margin must cover the reward gaps Assumption A.1 allows, or Theorems 4.4 and 4.5 say nothing."""
+    if cfg.srl.mu_c < 2 * cfg.srl.c1:
+        raise UserError(f"srl.mu_c={cfg.srl.mu_c} is below 2 srl.c1 = {2 * cfg.srl.c1:g}, so the margin no longer "
+                        "bounds the expected reward gap before success (Theorems 4.4 and 4.5): raise srl.mu_c or "
+                        "lower srl.c1 with it")
 
 
 class SRLObjective(Objective):
@@ -140,7 +150,7 @@ class SRLObjective(Objective):
         return (f.log() + residual.pow(2) / (2 * f.pow(2))).mean()
 
 
-register(Method(name="srl", section=SRLConfig, diagnostic="srl_loss",
+register(Method(name="srl", section=SRLConfig, diagnostic="srl_loss", check=check,
                 summary="the reward-free weak bisimulation metric: a Gaussian margin, a latent model, a T-step target",
                 objectives=lambda cfg, repr_dim, action_dim: [SRLObjective(cfg, repr_dim, action_dim)],
                 lookahead=lambda cfg: cfg.srl.T, absent_means={"encoder_step": "summed"}))
