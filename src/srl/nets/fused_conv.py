@@ -19,7 +19,8 @@ def conv_relu(conv, x):
     """
     dtype = _autocast_dtype() if x.device.type == "cpu" else None
     if not (x.device.type == "cpu" and dtype in (None, torch.bfloat16) and torch.backends.mkldnn.enabled
-            and probe_fused_conv() and conv.padding_mode == "zeros" and isinstance(conv.padding, tuple)):
+            and probe_fused_conv() and (dtype is None or probe_fused_conv_bf16())
+            and conv.padding_mode == "zeros" and isinstance(conv.padding, tuple)):
         return F.relu(conv(x), inplace=True)
     weight, bias = conv.weight, conv.bias
     if dtype is not None:  # what autocast does to conv2d's floating inputs
@@ -82,6 +83,25 @@ def probe_fused_conv():
         except (AttributeError, RuntimeError, NotImplementedError):
             pass
     return _FUSED
+
+
+_FUSED_BF16 = None
+
+
+def probe_fused_conv_bf16():
+    """Whether the fused op runs in bf16 here: oneDNN's bf16 path needs AVX-512 (BW, VL, DQ) or AVX-NE-CONVERT,
+    which many CPUs lack (the plain conv then runs bf16 by another kernel). Checked once."""
+    global _FUSED_BF16
+    if _FUSED_BF16 is None:
+        try:
+            with torch.autocast("cpu", enabled=False), torch.no_grad():
+                x = torch.zeros(1, 3, 9, 9, dtype=torch.bfloat16).contiguous(memory_format=torch.channels_last)
+                w = torch.zeros(4, 3, 3, 3, dtype=torch.bfloat16).contiguous(memory_format=torch.channels_last)
+                torch.ops.mkldnn._convolution_pointwise(x, w, None, [0, 0], [2, 2], [1, 1], 1, "relu", [], "")
+            _FUSED_BF16 = True
+        except (AttributeError, RuntimeError, NotImplementedError):
+            _FUSED_BF16 = False
+    return _FUSED_BF16
 
 
 def _register_flop_formula():
