@@ -1,6 +1,8 @@
 """Exact bisimulation metrics on finite MDPs and the paper's Lemma 4.3 / Theorems 4.4-4.5, against independent
 computations (vertex enumeration, closed forms, per-pair LPs, Neumann series)."""
 
+import itertools
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -8,11 +10,45 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from srl.bisim import finite
+from srl.bisim import finite, theory
 from srl.bisim.finite import (Chain, bisim_operator, constant_margin, contraction_ratio, fixed_point, random_mdp,
-                              random_metric, random_policy, reward_gap, slack_margin, value, w1, w1_brute_force)
+                              random_metric, random_policy, reward_gap, slack_margin, value, w1)
+from srl.bisim.wasserstein import _check_distributions
 
 GAMMA = 0.9
+
+
+def w1_brute_force(p, q, d, max_support=3):
+    """W_1(d)(p, q) by enumerating every vertex of the transportation polytope (tiny supports): an oracle with no LP solver.
+
+    With ``a = |supp p|`` and ``b = |supp q|`` the couplings live on the a x b cells of the supports; every vertex is
+    the unique solution of the marginal equations on a set of ``a + b - 1`` cells (a spanning tree of the bipartite
+    support graph). The minimum of ``sum C d`` over the nonnegative such solutions is W_1, because a linear function
+    attains its minimum over a polytope at a vertex. No LP solver involved.
+    """
+    p, q, d = (np.asarray(x, dtype=float) for x in (p, q, d))
+    n = d.shape[0]
+    _check_distributions(p, q, n)
+    rows, cols = np.flatnonzero(p > 0), np.flatnonzero(q > 0)
+    a, b = len(rows), len(cols)
+    if max(a, b) > max_support:
+        raise ValueError(f"brute force is for supports of at most {max_support} states")
+    cells = list(itertools.product(range(a), range(b)))
+    rhs = np.r_[p[rows], q[cols]]
+    best = math.inf
+    for basis in itertools.combinations(range(len(cells)), a + b - 1):
+        A = np.zeros((a + b, a + b - 1))
+        for column, cell in enumerate(basis):
+            k, l = cells[cell]
+            A[k, column] = A[a + l, column] = 1.0
+        if np.linalg.matrix_rank(A) < a + b - 1:
+            continue  # the cells contain a cycle: not a basis
+        x = np.linalg.lstsq(A, rhs, rcond=None)[0]
+        if np.abs(A @ x - rhs).max() > 1e-10 or x.min() < -1e-12:
+            continue  # not a feasible vertex
+        cost = sum(x[column] * d[rows[cells[cell][0]], cols[cells[cell][1]]] for column, cell in enumerate(basis))
+        best = min(best, cost)
+    return best
 
 
 def on_support(rng, n, size):
@@ -217,21 +253,21 @@ def test_theorems_fail_when_the_margin_is_below_the_reward_gap(family):
 
 def test_report_flags_a_contradiction(monkeypatch, capsys):
     """The report's exit code: 1 when a 'hold' margin breaks the condition, and when a 'must fail' one cannot fail."""
-    original = finite.settings_for
+    original = theory.settings_for
 
     def mislabelled(family, **kwargs):
         settings = original(family, **kwargs)
-        bad = finite.Setting("0.3*|dr| labelled hold", "hold", lambda r, rng: 0.3 * reward_gap(r))
-        toothless = finite.Setting("|dr| labelled must fail", "must fail", lambda r, rng: reward_gap(r))
+        bad = theory.Setting("0.3*|dr| labelled hold", "hold", lambda r, rng: 0.3 * reward_gap(r))
+        toothless = theory.Setting("|dr| labelled must fail", "must fail", lambda r, rng: reward_gap(r))
         return settings + [bad, toothless]
 
-    monkeypatch.setattr(finite, "settings_for", mislabelled)
-    assert finite.report(n_mdps=2, n_states=4) == 1
+    monkeypatch.setattr(theory, "settings_for", mislabelled)
+    assert theory.report(n_mdps=2, n_states=4) == 1
     out = capsys.readouterr().out
     assert "CONTRADICTION dense '0.3*|dr| labelled hold': Theorem 4.4 fails" in out
     assert "CONTRADICTION sparse '|dr| labelled must fail': Theorem 4.5 never fails" in out
-    monkeypatch.setattr(finite, "settings_for", original)
-    assert finite.report(n_mdps=2, n_states=4) == 0
+    monkeypatch.setattr(theory, "settings_for", original)
+    assert theory.report(n_mdps=2, n_states=4) == 0
 
 
 def test_cli_theory_check_prints_the_table_and_exits_0():

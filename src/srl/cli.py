@@ -112,7 +112,7 @@ def main(argv=None):
         if args.command == "theory":
             if args.mdps < 1 or args.states < 2 or args.actions < 1 or not 0 < args.gamma < 1:
                 raise UserError("srl theory check needs --mdps >= 1, --states >= 2, --actions >= 1 and 0 < --gamma < 1")
-            from srl.bisim.finite import report
+            from srl.bisim.theory import report
 
             return report(n_mdps=args.mdps, n_states=args.states, n_actions=args.actions, gamma=args.gamma,
                           seed=args.seed)

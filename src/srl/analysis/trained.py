@@ -13,7 +13,7 @@ from srl.config import schema, validate
 from srl.envs import FrameStack, make_env, proprio_dim
 from srl.errors import UserError
 from srl.train import checkpoint
-from srl.train.trainer import EVAL_SEED_OFFSET
+from srl.train.evaluate import EVAL_SEED_OFFSET
 
 
 @dataclass

@@ -1,2 +1,2 @@
-"""Bisimulation metrics: batch math for the objectives (``srl.bisim.metric``) and exact finite-MDP
-computations used to check the paper's theory (``srl.bisim.finite``)."""
+"""Bisimulation metrics: batch math for the objectives (``srl.bisim.metric``, ``srl.bisim.norm``), and the exact
+finite-MDP computations (``wasserstein``, ``finite``) that check the paper's theory (``theory``)."""

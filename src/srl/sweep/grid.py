@@ -48,7 +48,7 @@ class Run:
 
     @property
     def run_dir(self):
-        from srl.train.trainer import run_directory
+        from srl.train.rundir import run_directory
 
         return run_directory(self.cfg)
 
