@@ -21,6 +21,13 @@ def adam_options(device, capturable, compiled):
     return {"capturable": True, "foreach": True} if compiled else {"capturable": True, "fused": True}
 
 
+@torch.no_grad()
+def soft_update(online, target, tau):
+    """target <- tau online + (1 - tau) target, parameters and buffers: the target networks' EMA."""
+    torch._foreach_lerp_(list(target.parameters()) + list(target.buffers()),
+                         list(online.parameters()) + list(online.buffers()), tau)
+
+
 def backward_and_step(optimizers, loss):
     for optimizer in optimizers:
         optimizer.zero_grad(set_to_none=True)
@@ -82,20 +89,22 @@ class Backbone:
             metrics.update(objective_metrics)
         return loss
 
-    def learn(self, encode, critic_loss, batch, step, metrics):
+    def learn(self, encode, critic_pass, batch, step, metrics, steps=None):
         """The critic's encoder step and the objectives', in the order ``encoder_step`` gives; returns the
-        encoding the critic's loss read. ``encode()`` encodes the batch with the encoder as it is now, ``critic_loss(
-        encoded)`` is the critic's loss on an encoding."""
+        encoding the critic's loss read. ``encode()`` encodes the batch with the encoder as it is now,
+        ``critic_pass()`` encodes it and returns ``(encoded, the critic's loss on it)``. ``steps`` gives
+        ``objective_loss``, ``step_encoder_and_critic`` and ``step_representation``: the backbone's own (eager), or
+        their compiled versions (``CompiledSteps``)."""
+        steps = self if steps is None else steps
         mode = self.encoder_step
         if mode == "before":
-            self.step_representation(self.objective_loss(encode(), batch, step, metrics))
-        encoded = encode()
-        loss = critic_loss(encoded)
+            steps.step_representation(steps.objective_loss(encode(), batch, step, metrics))
+        encoded, loss = critic_pass()
         if mode == "summed" and len(self.objectives):  # the critic's loss first: the same sum as ever, bit for bit
-            loss = loss + self.objective_loss(encoded, batch, step, metrics)
-        self.step_encoder_and_critic(loss)
+            loss = loss + steps.objective_loss(encoded, batch, step, metrics)
+        steps.step_encoder_and_critic(loss)
         if mode == "after":
-            self.step_representation(self.objective_loss(encode(), batch, step, metrics))
+            steps.step_representation(steps.objective_loss(encode(), batch, step, metrics))
         return encoded
 
     def critic_step_optimizers(self):

@@ -16,9 +16,8 @@ bootstrap value and when the networks are reset, through hooks called in the ord
 With ``proprio_dim`` > 0 (Adroit's hand state, ambiguity 20) actor and critic fuse q_t (q_{t+n} in the
 target) after their trunks, DrM's way; z stays the image feature.
 
-``compile=true`` runs the same update through ``torch.compile`` (see :class:`CompiledUpdate`): the augmented
-batch enters four compiled functions (encoder, critic and objective losses; their Adam steps and the target
-EMA; the actor loss; its Adam step), the two backwards run AOTAutograd's compiled backward graphs in between.
+``DrQV2Agent.update`` is written once; ``compile=true`` runs its pieces through ``torch.compile``
+(srl/agents/backbones/compiled.py), ``EagerSteps`` as plain calls.
 """
 
 import contextlib
@@ -27,7 +26,8 @@ import copy
 import torch
 import torch.nn.functional as F
 
-from srl.agents.backbones.base import Backbone, adam_options
+from srl.agents.backbones.base import Backbone, adam_options, soft_update
+from srl.agents.backbones.compiled import CompiledSteps, EagerSteps
 from srl.agents.objectives.base import Encoded
 from srl.data.augment import random_shift
 from srl.errors import UserError
@@ -78,7 +78,8 @@ class DrQV2Agent(Backbone):
         self.representation_opt = self.representation_optimizer(cfg.lr)
         self.precision = cfg.precision
         self.num_updates = 0
-        self.compiled = CompiledUpdate(self, cuda_graphs=cfg.cuda_graphs) if cfg.compile else None
+        self.steps = CompiledSteps(self, cuda_graphs=cfg.cuda_graphs) if cfg.compile else EagerSteps(self)
+        self.compiled = self.steps if cfg.compile else None
         if self.device.type == "cpu":
             keep_freed_memory()
 
@@ -144,39 +145,49 @@ class DrQV2Agent(Backbone):
         return Encoded(h=h, trunk=z, pre_tanh=pre_tanh)
 
     def update(self, batch, step):
-        if self.compiled is not None:
-            return self.compiled.update(batch, step)
-        mechanism = self.mechanism
+        """One update, eager or compiled alike: ``self.steps`` runs its pieces as plain calls or through
+        ``torch.compile`` (:class:`~srl.agents.backbones.compiled.CompiledSteps`)."""
+        steps, mechanism = self.steps, self.mechanism
+        steps.begin()
         metrics = mechanism.before_update(self, step) if mechanism is not None else {}
         batch = batch.to(self.device)
-        obs, next_obs = batch.obs, batch.next_obs
         if self.augment:
-            obs, next_obs = self.shift(obs), self.shift(next_obs)
-        batch.obs, batch.next_obs = obs, next_obs
+            batch.obs, batch.next_obs = self.shift(batch.obs), self.shift(batch.next_obs)
+        std = steps.std(step)
         actor_mean = None
 
-        def critic_loss(encoded):
+        def critic_pass():
             nonlocal actor_mean
-            with self.autocast():
-                with torch.no_grad():
-                    next_h = self.encoder(next_obs)
-                if mechanism is not None:
-                    # The actor update's forward, made before the critic step (which leaves the actor alone) so
-                    # that the mechanism can read it first; the std is not needed for the mean.
-                    with mechanism.actor_recording():
-                        actor_mean = self.actor(encoded.h.detach(), 1.0, batch.proprio).mean
-                    metrics.update(mechanism.after_actor_forward(self, step))
-                    metrics.update(mechanism.update(self, encoded, batch, step))
-                loss, critic_metrics = self.critic_loss(encoded.trunk, batch.action, batch.reward, batch.discount,
-                                                        next_h, step, batch.proprio, batch.next_proprio)
+            loss, encoded, actor_mean, critic_metrics = steps.critic_pass(batch, std, step)
             metrics.update(critic_metrics)
-            return loss
+            return encoded, loss
 
-        encoded = self.learn(lambda: self.encode(obs), critic_loss, batch, step, metrics)
-        metrics.update(self.update_actor(encoded.h.detach(), step, batch.proprio, actor_mean))
-        self.soft_update_target()
+        encoded = self.learn(lambda: steps.encode(batch.obs), critic_pass, batch, step, metrics, steps)
+        metrics.update(steps.actor_step(encoded.h.detach(), std, step, batch.proprio, actor_mean))
+        steps.soft_update()
         self.num_updates += 1
-        return metrics
+        return steps.finish(metrics)
+
+    def critic_pass(self, batch, std, step):
+        """h = E(aug s_t) once, sg E(aug s_{t+n}), the mechanism's passes (DrM: the actor forward the actor loss
+        reuses, and its value step, before the critic's), then the critic loss: ``(loss, encoded, actor_mean,
+        metrics)``. ``std``: None reads the std when the target needs it (after the mechanism has seen the batch)."""
+        encoded = self.encode(batch.obs)
+        mechanism, metrics, actor_mean = self.mechanism, {}, None
+        with self.autocast():
+            with torch.no_grad():
+                next_h = self.encoder(batch.next_obs)
+            if mechanism is not None:
+                # The actor update's forward, made before the critic step (which leaves the actor alone) so
+                # that the mechanism can read it first; the std is not needed for the mean.
+                with mechanism.actor_recording():
+                    actor_mean = self.actor(encoded.h.detach(), 1.0, batch.proprio).mean
+                metrics.update(mechanism.after_actor_forward(self, step))
+                metrics.update(mechanism.update(self, encoded, batch, step))
+            loss, critic_metrics = self.critic_loss(encoded.trunk, batch.action, batch.reward, batch.discount,
+                                                    next_h, step, batch.proprio, batch.next_proprio, std=std)
+        metrics.update(critic_metrics)
+        return loss, encoded, actor_mean, metrics
 
     def critic_loss(self, z, action, reward, discount, next_h, step, proprio=None, next_proprio=None, std=None):
         """The n-step double-Q loss on the trunk output z = trunk_Q(h) (shared with the objectives);
@@ -220,167 +231,5 @@ class DrQV2Agent(Backbone):
         return {"actor_loss": loss.detach(), "actor_logprob": dist.log_prob(action).sum(-1).float().mean().detach(),
                 "actor_ent": dist.entropy().sum(-1).float().mean().detach()}
 
-    @torch.no_grad()
     def soft_update_target(self):
-        online = list(self.critic.parameters()) + list(self.critic.buffers())
-        target = list(self.critic_target.parameters()) + list(self.critic_target.buffers())
-        torch._foreach_lerp_(target, online, self.tau)
-
-
-class CompiledUpdate:
-    """``DrQV2Agent.update`` through ``torch.compile``, the same computation as the eager update (no mechanism).
-
-    Eager, around the compiled parts: moving the batch, DrQ's random shift of obs and next_obs (and, as a graph
-    break inside an objective's loss, the shift of the frames its latent model reads), the ``zero_grad`` calls
-    and the two ``backward`` calls, which run AOTAutograd's compiled backward graphs. Compiled:
-
-    * ``losses``: h = E(obs), z = trunk(h), sg E(next_obs) and the critic loss; then ``objective_losses``, one
-      compiled function per objective, on the same h and z (their sum with the critic loss is one eager add each);
-    * ``step_critic``: the encoder's, critic's and objectives' Adam steps, then the target EMA (it reads only the
-      critic, which the actor step leaves alone, so it may come before the actor update);
-    * with an objective's own encoder step (``encoder_step`` after or before): ``encode``, the second encoding,
-      and ``step_objectives``, the representation Adam's and the objectives' steps, around the critic's; after
-      the critic's, they move the critic's trunk, so the target EMA follows them;
-    * ``actor_loss``: the actor loss and its metrics on sg h, the critic's parameters frozen for the call so the
-      compiled backward computes the actor's gradients only (the eager update gets the same with ``inputs=``);
-    * ``step_actor``: the actor's Adam step.
-
-    The exploration std enters as a 0-d tensor refilled in place every update, so its schedule recompiles
-    nothing. On CUDA with ``cuda_graphs`` the mode is ``reduce-overhead``: each update starts a new cudagraph-trees
-    step (``cudagraph_mark_step_begin``) and the metrics are cloned out of the graphs' memory, which the next
-    replay overwrites. Elsewhere the default mode.
-    """
-
-    def __init__(self, agent, cuda_graphs=True):
-        self.agent = agent
-        self.cuda_graphs = bool(cuda_graphs) and agent.device.type == "cuda"
-        mode = "reduce-overhead" if self.cuda_graphs else None
-        self.std = torch.zeros((), device=agent.device)
-        self.prepare_optimizers()
-        self.losses = torch.compile(self._losses, mode=mode)
-        # One compiled loss per objective, called from a Python loop here: an objective's own random shift (a graph
-        # break) inside a loop that Dynamo unrolls would make it give up on the whole loop.
-        # Compiled as they are (under the autocast they run in), so ``step`` reaches them only as an argument.
-        self.objective_losses = [torch.compile(objective.loss, mode=mode) for objective in agent.objectives]
-        self.step_critic = torch.compile(self._step_critic, mode=mode)
-        if agent.encoder_step != "summed":  # the objectives' own encoder step: a second encoding, a second Adam step
-            self.encode_compiled = torch.compile(self._encode, mode=mode)
-            self.step_objectives = torch.compile(self._step_objectives, mode=mode)
-        self.actor_loss = torch.compile(self._actor_loss, mode=mode)
-        self.step_actor = torch.compile(self._step_actor, mode=mode)
-
-    def prepare_optimizers(self):
-        """Create every Adam state now (the state Adam would create at its first step), with the step count of a
-        host-side Adam as a float64 tensor: eager Adam reads it with ``.item()`` and computes its bias corrections in
-        doubles, a compiled step in the count's dtype, and 1 - 0.999^t loses ~1e-5 of itself in fp32 for small t.
-        Called again after loading a checkpoint. Capturable Adams keep their fp32 device counts."""
-        for optimizer in self.agent.optimizers().values():
-            for group in optimizer.param_groups:
-                host = not (group["capturable"] or group["fused"])
-                for p in group["params"]:
-                    state = optimizer.state[p]
-                    if not state:
-                        zeros = torch.zeros((), dtype=torch.float64 if host else torch.float32,
-                                            device="cpu" if host else p.device)
-                        state.update(step=zeros, exp_avg=torch.zeros_like(p, memory_format=torch.preserve_format),
-                                     exp_avg_sq=torch.zeros_like(p, memory_format=torch.preserve_format))
-                        if group["amsgrad"]:
-                            state["max_exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
-                    elif host:
-                        state["step"] = state["step"].to(torch.float64)
-
-    def update(self, batch, step):
-        agent = self.agent
-        if self.cuda_graphs:
-            torch.compiler.cudagraph_mark_step_begin()
-        batch = batch.to(agent.device)
-        if agent.augment:
-            batch.obs, batch.next_obs = agent.shift(batch.obs), agent.shift(batch.next_obs)
-        self.std.fill_(agent.std(step))
-        mode, metrics = agent.encoder_step, {}
-
-        if mode == "before":
-            self.step_representation(self.objective_loss(self.encode(batch.obs), batch, step, metrics))
-        loss, h, z, pre_tanh, critic_metrics = self.losses(batch, self.std, step)
-        metrics.update(critic_metrics)
-        encoded = Encoded(h=h, trunk=z, pre_tanh=pre_tanh)
-        if mode == "summed" and len(agent.objectives):
-            loss = loss + self.objective_loss(encoded, batch, step, metrics)
-        for optimizer in agent.critic_step_optimizers():
-            optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        self.step_critic()
-        if mode == "after":
-            self.step_representation(self.objective_loss(self.encode(batch.obs), batch, step, metrics))
-
-        frozen = [p for p in agent.critic.parameters() if p.requires_grad]
-        for p in frozen:
-            p.requires_grad_(False)
-        try:
-            loss, actor_metrics = self.actor_loss(h.detach(), self.std, batch.proprio)
-        finally:
-            for p in frozen:
-                p.requires_grad_(True)
-        agent.actor_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        self.step_actor()
-        metrics.update(actor_metrics)
-        agent.num_updates += 1
-        if self.cuda_graphs:  # outputs of a CUDA graph live in its pool until the next replay
-            metrics = {key: value.clone() for key, value in metrics.items()}
-        return metrics
-
-    def objective_loss(self, encoded, batch, step, metrics):
-        """``Backbone.objective_loss`` through each objective's compiled loss."""
-        loss = None
-        with self.agent.autocast():
-            for objective_loss in self.objective_losses:
-                extra, objective_metrics = objective_loss(self.agent, encoded, batch, step)
-                loss = extra if loss is None else loss + extra
-                metrics.update(objective_metrics)
-        return loss
-
-    def step_representation(self, loss):
-        """``Backbone.step_representation`` with the compiled Adam steps."""
-        for optimizer in self.agent.representation_step_optimizers():
-            optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        self.step_objectives()
-
-    def _losses(self, batch, std, step):
-        agent = self.agent
-        encoded = agent.encode(batch.obs)
-        with agent.autocast():
-            with torch.no_grad():
-                next_h = agent.encoder(batch.next_obs)
-            loss, metrics = agent.critic_loss(encoded.trunk, batch.action, batch.reward, batch.discount, next_h, step,
-                                              batch.proprio, batch.next_proprio, std=std)
-        return loss, encoded.h, encoded.trunk, encoded.pre_tanh, metrics
-
-    def _encode(self, obs):
-        encoded = self.agent.encode(obs)
-        return encoded.h, encoded.trunk, encoded.pre_tanh
-
-    def encode(self, obs):
-        return Encoded(*self.encode_compiled(obs))
-
-    def _step_critic(self):
-        agent = self.agent
-        for optimizer in agent.critic_step_optimizers():
-            optimizer.step()
-        if agent.encoder_step != "after":  # the target EMA reads the trunk, which an objective's later step moves
-            agent.soft_update_target()
-
-    def _step_objectives(self):
-        agent = self.agent
-        for optimizer in agent.representation_step_optimizers():
-            optimizer.step()
-        if agent.encoder_step == "after":
-            agent.soft_update_target()
-
-    def _actor_loss(self, h, std, proprio):
-        loss, dist, action = self.agent.actor_loss(h, std, proprio)
-        return loss, self.agent.actor_metrics(loss, dist, action)
-
-    def _step_actor(self):
-        self.agent.actor_opt.step()
+        soft_update(self.critic, self.critic_target, self.tau)

@@ -37,7 +37,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from srl.agents.backbones.base import Backbone
+from srl.agents.backbones.base import Backbone, soft_update
 from srl.agents.objectives.base import Encoded
 from srl.bisim.norm import project_to_ball
 from srl.nets.actor_critic import mlp
@@ -214,7 +214,11 @@ class SACAgent(Backbone):
                             "batch_reward": batch.reward.mean()})
             return loss
 
-        encoded = self.learn(encode, critic_loss, batch, step, metrics)
+        def critic_pass():
+            encoded = encode()
+            return encoded, critic_loss(encoded)
+
+        encoded = self.learn(encode, critic_pass, batch, step, metrics)
         count = step if self.cadence == "env_steps" else self.num_updates
         if count % self.actor_update_freq == 0:
             if self.fresh_actor_latent:  # DBC's and Kemertas': the actor reads the encoder after its steps
@@ -247,12 +251,9 @@ class SACAgent(Backbone):
         return {"actor_loss": actor_loss.detach(), "actor_logprob": log_prob.detach().mean(),
                 "alpha_loss": alpha_loss.detach(), "alpha": self.alpha.detach()}
 
-    @torch.no_grad()
     def soft_update_targets(self):
-        for online, target, tau in ((self.critic, self.critic_target, self.tau),
-                                    (self.encoder, self.encoder_target, self.encoder_tau)):
-            torch._foreach_lerp_(list(target.parameters()) + list(target.buffers()),
-                                 list(online.parameters()) + list(online.buffers()), tau)
+        soft_update(self.critic, self.critic_target, self.tau)
+        soft_update(self.encoder, self.encoder_target, self.encoder_tau)
 
 
 class Temperature(nn.Module):
