@@ -91,19 +91,19 @@ def test_awakening_restarts_the_schedule_and_takes_the_larger_std():
     agent = drm_agent(["stddev_schedule=linear(1.0,0.1,1000)", "num_seed_frames=4000"])
     mechanism = agent.mechanism
     mechanism.monitor.ratio = lambda: 0.1  # below beta* = 0.2
-    mechanism.after_actor_forward(agent, 1500)  # still in the seed phase (2000 agent steps): no awakening
+    mechanism.read_dormant_ratio(1500)  # still in the seed phase (2000 agent steps): no awakening
     assert int(mechanism.awaken_step) == -1 and agent.std(1500) == pytest.approx(dormant_std(0.1))
-    mechanism.after_actor_forward(agent, 2500)
+    mechanism.read_dormant_ratio(2500)
     assert int(mechanism.awaken_step) == 2500
     assert agent.std(2500) == pytest.approx(1.0)  # the schedule restarts at 1.0 on awakening
     assert agent.std(3000) == pytest.approx(max(dormant_std(0.1), 1.0 - 0.9 * 500 / 1000))
     assert agent.std(10_000) == pytest.approx(dormant_std(0.1))  # past the schedule: sigma(beta) = 0.27 > 0.1
     mechanism.monitor.ratio = lambda: 0.5
-    mechanism.after_actor_forward(agent, 4000)
+    mechanism.read_dormant_ratio(4000)
     assert int(mechanism.awaken_step) == 2500  # awakening happens once
     metaworld = drm_agent(["drm.awaken_after_seed=false", "num_seed_frames=4000"]).mechanism
     metaworld.monitor.ratio = lambda: 0.1
-    metaworld.after_actor_forward(None, 100)
+    metaworld.read_dormant_ratio(100)
     assert int(metaworld.awaken_step) == 100
 
 
@@ -139,7 +139,7 @@ def test_the_value_step_is_the_expectile_loss_and_trains_only_v():
         by_hand = (torch.where(u < 0, 0.7, 0.3) * u ** 2).mean()
     before = {name: copy.deepcopy(getattr(agent, name).state_dict()) for name in ("encoder", "critic")}
     value_before = copy.deepcopy(agent.mechanism.value.state_dict())
-    metrics = agent.mechanism.update(agent, Encoded(h=h, trunk=z), b, 10_000)
+    metrics = agent.mechanism.value_step(agent, Encoded(h=h, trunk=z), b)
     assert metrics["drm_value_loss"].item() == pytest.approx(by_hand.item(), rel=1e-6)
     assert all(not torch.equal(v, value_before[k]) for k, v in agent.mechanism.value.state_dict().items())
     for name in ("encoder", "critic"):  # V's step reaches nothing else, not even as a gradient

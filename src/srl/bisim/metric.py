@@ -56,7 +56,8 @@ def w2_per_dimension(mu_i, sigma_i, mu_j, sigma_j):
 
 def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=None, mode="unrolled",
                       valid_steps=None, elementwise=False, generator=None):
-    """The T-step weak-bisimulation target T^(T)(s_i, s_j), for pairs (i, perm[i]), with no gradient to z.
+    """The T-step weak-bisimulation target T^(T)(s_i, s_j), for pairs (i, perm[i]), with no gradient to z; each
+    mode is a function of its own below (:func:`unrolled_target` and its alternatives).
 
     ``z``: (B, D) frozen latents; ``actions``: (B, T, A) replay actions a_t .. a_{t+T-1};
     ``latent_model(z, a)`` returns the next-latent distribution P_psi(.|z, a) as ``(mu, sigma)`` (sigma = 0
@@ -81,41 +82,78 @@ def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=
     steps = actions.shape[1] if steps is None else steps
     if steps < 1 or steps > actions.shape[1]:
         raise ValueError(f"steps={steps} needs 1 <= steps <= {actions.shape[1]} actions")
+    latents, distances = _rollout(z, actions, perm, latent_model, steps, elementwise)
+    drawn = []  # f_theta of every margin drawn
 
-    def margin(z_i, z_j):
-        f = noise(z_i, z_j)
+    def draw(k):
+        """eps_k = mu_c + xi_k f_theta(zhat_i^k, zhat_j^k), xi_k ~ N(0, 1), differentiable in theta."""
+        f = noise(latents[k], latents[k][perm])
+        drawn.append(f)
         xi = torch.randn(f.shape, device=f.device, dtype=f.dtype, generator=generator)
-        return mu_c + xi * f, f
+        return mu_c + xi * f
 
-    latent = z.detach()
-    margins = torch.zeros(z.shape[0], device=z.device, dtype=z.dtype)  # discounted margins so far, per pair
-    distances = 0.0  # consecutive: discounted W_1 .. W_k so far
-    after_step = []  # T^(k) for k = 1..T: what a pair whose episode ends after k steps gets
-    noise_levels, first_margin = [], None
-    for k in range(steps):
-        if k == 0 or mode == "unrolled":
-            eps_k, f = margin(latent, latent[perm])
-            noise_levels.append(f)
-        else:
-            eps_k = torch.full_like(margins, mu_c)
-        if k == 0:
-            first_margin = eps_k
-        if k == 0 or mode != "consecutive":
-            margins = margins + gamma**k * eps_k
-        with torch.no_grad():
-            mu, sigma = latent_model(latent, actions[:, k])
-            w2 = w2_per_dimension if elementwise else w2_diagonal_gaussian
-            w = w2(mu, sigma, mu[perm], sigma[perm]).to(margins.dtype)
-        latent = mu.detach()
-        shared = margins[:, None] if elementwise else margins  # one margin for every dimension
-        if mode == "consecutive":
-            distances = distances + gamma ** (k + 1) * w
-            after_step.append(shared + distances)
-        else:
-            after_step.append(shared + gamma ** (k + 1) * w)
+    after_step, first_margin = _TARGETS[mode](draw, distances, gamma, mu_c, elementwise)
     target = after_step[-1]
     if valid_steps is not None:
         pair_steps = torch.minimum(valid_steps, valid_steps[perm]).clamp(1, steps).long()
         index = (pair_steps - 1).reshape(1, -1, *([1] * (target.dim() - 1))).expand(1, *target.shape)
         target = torch.stack(after_step).gather(0, index).squeeze(0)
-    return WeakTarget(target, first_margin.detach(), torch.stack(noise_levels).mean(0).detach())
+    return WeakTarget(target, first_margin.detach(), torch.stack(drawn).mean(0).detach())
+
+
+def _rollout(z, actions, perm, latent_model, steps, elementwise):
+    """zhat^0 = sg z, zhat^{k+1} = mu_psi(zhat^k, a_{t+k}) (the rollout follows the means); returns the latents
+    zhat^0 .. zhat^{T-1} and W_1 .. W_T, W_{k+1} the W2 between the pair's step-k predictions (per dimension for
+    the element-wise distance). No gradient: latents and model are frozen in the target."""
+    w2 = w2_per_dimension if elementwise else w2_diagonal_gaussian
+    latent, latents, distances = z.detach(), [], []
+    for k in range(steps):
+        latents.append(latent)
+        with torch.no_grad():
+            mu, sigma = latent_model(latent, actions[:, k])
+            distances.append(w2(mu, sigma, mu[perm], sigma[perm]).to(z.dtype))
+        latent = mu.detach()
+    return latents, distances
+
+
+def _shared(margins, w, elementwise):
+    return (margins[:, None] if elementwise else margins) + w  # one margin for every dimension
+
+
+def unrolled_target(draw, distances, gamma, mu_c, elementwise):
+    """T^(k) = sum_{l<k} gamma^l eps_l + gamma^k W_k for k = 1..T: the weak operator F_W applied k times, a fresh
+    margin eps_l at every step. Returns [T^(1) .. T^(T)] and eps_0."""
+    margins = torch.zeros(distances[0].shape[0], device=distances[0].device, dtype=distances[0].dtype)
+    after_step, first = [], None
+    for k, w in enumerate(distances):
+        eps = draw(k)
+        first = eps if first is None else first
+        margins = margins + gamma**k * eps
+        after_step.append(_shared(margins, gamma ** (k + 1) * w, elementwise))
+    return after_step, first
+
+
+def consecutive_target(draw, distances, gamma, mu_c, elementwise):
+    """Alternative B: T^(k) = eps_0 + sum_{l=1}^{k} gamma^l W_l, one margin and the distances of every step."""
+    eps = draw(0)
+    margins = torch.zeros_like(eps) + eps
+    after_step, total = [], 0.0
+    for k, w in enumerate(distances):
+        total = total + gamma ** (k + 1) * w
+        after_step.append(_shared(margins, total, elementwise))
+    return after_step, eps
+
+
+def mean_margin_target(draw, distances, gamma, mu_c, elementwise):
+    """Alternative C: as ``unrolled`` with eps_l = mu_c for l >= 1 (one noisy margin, then its mean)."""
+    first = draw(0)
+    margins = torch.zeros_like(first)
+    after_step = []
+    for k, w in enumerate(distances):
+        eps = first if k == 0 else torch.full_like(margins, mu_c)
+        margins = margins + gamma**k * eps
+        after_step.append(_shared(margins, gamma ** (k + 1) * w, elementwise))
+    return after_step, first
+
+
+_TARGETS = {"unrolled": unrolled_target, "consecutive": consecutive_target, "mean_margin": mean_margin_target}

@@ -178,12 +178,8 @@ class DrQV2Agent(Backbone):
             with torch.no_grad():
                 next_h = self.encoder(batch.next_obs)
             if mechanism is not None:
-                # The actor update's forward, made before the critic step (which leaves the actor alone) so
-                # that the mechanism can read it first; the std is not needed for the mean.
-                with mechanism.actor_recording():
-                    actor_mean = self.actor(encoded.h.detach(), 1.0, batch.proprio).mean
-                metrics.update(mechanism.after_actor_forward(self, step))
-                metrics.update(mechanism.update(self, encoded, batch, step))
+                actor_mean, observed = mechanism.observe(self, encoded, batch, step)
+                metrics.update(observed)
             loss, critic_metrics = self.critic_loss(encoded.trunk, batch.action, batch.reward, batch.discount,
                                                     next_h, step, batch.proprio, batch.next_proprio, std=std)
         metrics.update(critic_metrics)

@@ -104,10 +104,17 @@ class DrMMechanism(Mechanism):
             optimizer.state.clear()
         return {"drm_perturb_factor": torch.tensor(alpha)}
 
-    def actor_recording(self):
-        return self.monitor.recording()
+    def observe(self, agent, encoded, batch, step):
+        """The actor update's forward, made before the critic step (which leaves the actor alone) and recorded to
+        read the dormant ratio; then V's expectile step. The std is not needed for the mean."""
+        with self.monitor.recording():
+            actor_mean = agent.actor(encoded.h.detach(), 1.0, batch.proprio).mean
+        metrics = self.read_dormant_ratio(step)
+        metrics.update(self.value_step(agent, encoded, batch))
+        return actor_mean, metrics
 
-    def after_actor_forward(self, agent, step):
+    def read_dormant_ratio(self, step):
+        """beta of the forward just recorded; the awakening step, the first past the seed phase with beta < beta*."""
         beta = self.monitor.ratio()
         self._beta = beta
         self.beta.fill_(beta)
@@ -134,7 +141,7 @@ class DrMMechanism(Mechanism):
         lam = self.target_lambda()
         return lam * self.value(next_h, next_proprio).float() + (1.0 - lam) * target_q
 
-    def update(self, agent, encoded, batch, step):
+    def value_step(self, agent, encoded, batch):
         """V's expectile step on this batch, against the critic before its own step (DrM's order)."""
         with torch.no_grad():
             q1, q2 = agent.critic.heads(encoded.trunk.detach(), batch.action, batch.proprio)
