@@ -263,3 +263,16 @@ def test_an_adroit_run_from_before_the_reward_rescale_is_not_resumed(tmp_path):
     OmegaConf.save(OmegaConf.create(old), run_dir / "config.yaml")
     with pytest.raises(UserError, match="not yet on DrM's scale: pass experiment=<new name>"):
         Trainer(cfg, quiet=True)._check_run_dir()
+
+
+def test_a_trainer_handed_its_parts_runs_as_one_that_builds_them(tiny):
+    """The parts (environments, agent, replay) built outside the trainer, or swapped for a user's own, give the
+    run a trainer that builds them itself makes, row for row."""
+    from srl.train.parts import build_parts, resolve_device
+
+    built = Trainer(load_config(tiny + ["experiment=built", "num_train_frames=300"]), quiet=True).run()
+    cfg = load_config(tiny + ["experiment=handed", "num_train_frames=300"])
+    parts = build_parts(cfg, resolve_device(cfg.device))
+    handed = Trainer(cfg, quiet=True, parts=parts).run()
+    for table in ("train.csv", "eval.csv"):
+        assert without_timing(rows(built / table)) == without_timing(rows(handed / table))
