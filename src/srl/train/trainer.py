@@ -21,16 +21,15 @@ from tqdm import tqdm
 from srl.envs import FrameStack
 from srl.errors import NonFiniteLoss
 from srl.train import checkpoint
-from srl.train.evaluate import EVAL_SEED_OFFSET, evaluate, save_video
+from srl.train.evaluate import evaluate, save_video
 from srl.train.logger import Logger
 from srl.train.parts import build_parts, device_pipeline, resolve_device
-from srl.train.rundir import ABSENT_MEANS, RESUMABLE_KEYS, check_resumable, run_directory
+from srl.train.rundir import check_resumable, run_directory
 from srl.train.runinfo import write_run_info
 from srl.train.state import Progress, restore, snapshot
 from srl.train.timing import Clock, Sums
 
-__all__ = ["ABSENT_MEANS", "EVAL_SEED_OFFSET", "RESUMABLE_KEYS", "Trainer", "device_pipeline", "resolve_device",
-           "run_directory"]
+__all__ = ["Trainer", "device_pipeline", "resolve_device", "run_directory"]
 
 
 class Trainer:
@@ -61,9 +60,22 @@ class Trainer:
         self.action_rng = np.random.default_rng(self.cfg.seed)
         self.progress = Progress(next_checkpoint_frame=self.cfg.checkpoint_every_frames)
 
-    # The loop's counters, kept in ``progress`` (what a checkpoint stores of them).
-    step = property(lambda self: self.progress.step, lambda self, v: setattr(self.progress, "step", v))
-    episode = property(lambda self: self.progress.episode, lambda self, v: setattr(self.progress, "episode", v))
+    # The loop's counters live in ``progress`` (what a checkpoint stores of them).
+    @property
+    def step(self):
+        return self.progress.step
+
+    @step.setter
+    def step(self, value):
+        self.progress.step = value
+
+    @property
+    def episode(self):
+        return self.progress.episode
+
+    @episode.setter
+    def episode(self, value):
+        self.progress.episode = value
 
     @property
     def frame(self):

@@ -27,7 +27,7 @@ class EagerSteps:
         self.agent = agent
 
     def begin(self):
-        pass
+        """Nothing to do before an eager update (a compiled one starts a CUDA-graph step here)."""
 
     def std(self, step):
         return None

@@ -13,7 +13,7 @@ step the encoder on their own after or before the critic's step (``encoder_step`
 ``Backbone.learn`` orders the steps); the actor reads sg h of the critic's encoding and never trains the
 encoder. A mechanism (srl/agents/mechanisms/base.py: DrM) changes the std, the
 bootstrap value and when the networks are reset, through hooks called in the order that file gives.
-With ``proprio_dim`` > 0 (Adroit's hand state, ambiguity 20) actor and critic fuse q_t (q_{t+n} in the
+With ``proprio_dim`` > 0 (Adroit's hand state, as DrM fuses it) actor and critic fuse q_t (q_{t+n} in the
 target) after their trunks, DrM's way; z stays the image feature.
 
 ``DrQV2Agent.update`` is written once; ``compile=true`` runs its pieces through ``torch.compile``

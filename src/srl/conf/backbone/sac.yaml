@@ -1,5 +1,5 @@
 # @package _global_
-# SAC as DBC and Kemertas et al. train it (spec/algorithms.md 5.5; srl/agents/backbones/sac.py): their learning rates,
+# SAC as DBC and Kemertas et al. train it (srl/agents/backbones/sac.py; RobustBisimulation's gym configs): their learning rates,
 # widths, EMA rate, one-step targets and one update per step, over whatever the task preset set.
 backbone:
   name: sac
