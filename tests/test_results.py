@@ -151,6 +151,40 @@ def test_plot_draws_a_panel_per_task_with_the_reference_where_it_exists(runs_dir
     assert failed.returncode == 2 and "no run under this directory has a success curve" in failed.stderr
 
 
+def test_per_seed_cells_list_the_seeds_in_order(runs_dir):
+    runs = find_runs(runs_dir / "table4")
+    text = render(runs, "reward", "final", "markdown", per_seed=True)
+    assert "4133 ± 262 (3900 4500 4000)" in text and "70.0 ± 20.0 (50.0 90.0)" in text
+    assert "(" not in render(runs, "reward", "final", "markdown").split("\n", 1)[1]
+    rows = list(csv.reader(io.StringIO(render(runs, "reward", "final", "csv", per_seed=True).split("\n", 1)[1])))
+    assert rows[0][-1] == "values" and rows[1][:2] == ["drqv2", "metaworld/pick-place"]
+    assert [float(v) for v in rows[1][-1].split()] == [50.0, 90.0]
+
+
+def test_split_draws_a_panel_per_value_of_a_config_key_and_trims_the_shared_labels(tmp_path):
+    from srl.analysis.plot import _line_labels
+
+    for nm in (1, 3):
+        for method, agent in (("srl", "srl_sac"), ("kemertas_nonorm", "kemertas_sac")):
+            run_dir = write_run(tmp_path / "grid", f"cartpole_noise_dims{nm}_{method}", "gym/continuous_cartpole",
+                                agent, 1, [(0, 1.0), (1000, 2.0 * nm)])
+            cfg = OmegaConf.load(run_dir / "config.yaml")
+            cfg.noise_dims = nm
+            OmegaConf.save(cfg, run_dir / "config.yaml")
+    runs = find_runs(tmp_path / "grid")
+    out = tmp_path / "curves.png"
+    assert plot(runs, out, split="noise_dims", seeds=True) == [
+        "gym/continuous_cartpole, noise_dims=1", "gym/continuous_cartpole, noise_dims=3"]
+    assert plot(runs, out) == ["gym/continuous_cartpole"]
+    assert _line_labels(["cartpole_noise_dims1_kemertas_nonorm/kemertas_sac", "cartpole_noise_dims1_srl/srl_sac"]) == {
+        "cartpole_noise_dims1_kemertas_nonorm/kemertas_sac": "kemertas_nonorm/kemertas_sac",
+        "cartpole_noise_dims1_srl/srl_sac": "srl/srl_sac"}
+    assert _line_labels(["srl", "srl_sac"]) == {"srl": "srl", "srl_sac": "srl_sac"}
+    failed = srl("plot", str(tmp_path / "grid"), "--split", "no_such_key")
+    assert failed.returncode == 2 and "has no config key 'no_such_key'" in failed.stderr
+    assert failed.stderr.count("\n") == 1
+
+
 def test_stats_score_each_suite_on_its_scale_and_aggregate_with_rliable(tmp_path):
     from scipy.stats import trim_mean
 

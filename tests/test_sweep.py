@@ -166,3 +166,16 @@ def test_the_paper_grids_compose_with_their_variants_apart():
     assert len(table4.runs) == 8 * 4 * 3 and table4.resources.gpus == 0.5
     assert Path("runs/table4/adroit/hammer/drm/seed3") in {run.run_dir for run in table4.runs}
     assert len(load_grid("dmc").runs) == 4 * 4 * 3
+
+
+def test_the_learning_benchmarks_are_grids_of_their_own():
+    sizes = {"objective_learning": 3 * 3, "gym_learning": 3 * 2 * 2 * 2, "fig12_cpu": 5 * 2 * 3 * 3, "bf16": 3 * 2}
+    for name, size in sizes.items():
+        grid = load_grid(name)
+        assert len(grid.runs) == size and grid.resources.cpus == 1, name
+    cpu = next(r.cfg for r in load_grid("fig12_cpu").runs if r.variant == "pendulum_noise_dims2_kemertas_nonorm")
+    assert (cpu.task_name, cpu.num_train_frames, cpu.batch_size, cpu.backbone.name) == (
+        "gym/sparse_pendulum", 12000, 128, "sac")
+    assert cpu.stddev_schedule == "linear(1.0,0.1,4000)" and not cpu.kemertas.max_norm
+    precisions = {r.cfg.precision for r in load_grid("bf16").runs}
+    assert precisions == {"fp32", "bf16"}

@@ -25,6 +25,7 @@ def main(argv=None):
     table.add_argument("--protocol", default="best", choices=["best", "final"],
                        help="best: each seed's best evaluation over training (Table 4); final: its last one")
     table.add_argument("--format", default="markdown", choices=["markdown", "latex", "csv"])
+    table.add_argument("--per-seed", action="store_true", help="each cell also lists its seeds' values, in seed order")
     table.add_argument("--save", action="store_true",
                        help="also write every metric, protocol and format to <dir>/tables/")
     plot = commands.add_parser("plot", help="learning curves (mean ± std over seeds) from run directories")
@@ -33,6 +34,9 @@ def main(argv=None):
     plot.add_argument("--out", help="image path (default: <dir>/curves.png, <dir>/curves_success.png)")
     plot.add_argument("--no-reference", action="store_true", help="leave out the published DrQ-v2 curves")
     plot.add_argument("--columns", type=int, default=4, help="panels per row (default 4)")
+    plot.add_argument("--split", metavar="KEY", help="a panel per task and value of this config key, e.g. "
+                      "noise_dims (Figure 12's layout)")
+    plot.add_argument("--seeds", action="store_true", help="draw each seed's curve faintly instead of shading one std")
     stats = commands.add_parser("stats", help="IQM, median, mean, optimality gap with bootstrap CIs, and "
                                 "performance profiles (rliable)")
     stats.add_argument("dir", help="a directory of runs, e.g. runs/table4")
@@ -138,7 +142,7 @@ def _table(args):
     from srl.analysis.table import FORMATS, METRICS, PROTOCOLS, render
 
     runs = find_runs(args.dir)
-    print(render(runs, args.metric, args.protocol, args.format), end="")
+    print(render(runs, args.metric, args.protocol, args.format, per_seed=args.per_seed), end="")
     if args.save:
         out = Path(args.dir) / "tables"
         out.mkdir(exist_ok=True)
@@ -165,8 +169,10 @@ def _plot(args):
         raise UserError("--columns must be at least 1")
     out = Path(args.out) if args.out else Path(args.dir) / ("curves.png" if args.metric == "reward" else
                                                            "curves_success.png")
-    tasks = plot(find_runs(args.dir), out, args.metric, reference=not args.no_reference, columns=args.columns)
-    print(f"curves of {len(tasks)} task{'s' * (len(tasks) > 1)}: {out}")
+    panels = plot(find_runs(args.dir), out, args.metric, reference=not args.no_reference, columns=args.columns,
+                  split=args.split, seeds=args.seeds)
+    what = "task" if args.split is None else "panel"
+    print(f"curves of {len(panels)} {what}{'s' * (len(panels) > 1)}: {out}")
     return 0
 
 

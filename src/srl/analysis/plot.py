@@ -8,6 +8,7 @@ its method's line instead of bending the mean; the legend says how many seeds ea
 
 import csv
 import gzip
+import os
 from pathlib import Path
 
 import numpy as np
@@ -45,44 +46,71 @@ def reference_curve(task):
     return _mean_over(list(by_seed.values()))
 
 
-def plot(runs, path, metric="reward", reference=True, columns=4):
-    """Writes the figure to ``path`` and returns the tasks it drew, in panel order."""
+def _panels(runs, split):
+    """{(task, value): runs} in panel order; ``value`` is None unless ``split`` names a config key."""
+    panels = {}
+    for run in runs:
+        panels.setdefault((run.task, run.setting(split) if split else None), []).append(run)
+    return dict(sorted(panels.items(), key=lambda item: (item[0][0], str(item[0][1]))))
+
+
+def _line_labels(methods):
+    """The methods of one panel less the folders and labels they all begin with: ``nm1_srl/srl_sac`` and
+    ``nm1_kemertas/kemertas_sac`` are drawn as ``srl/srl_sac`` and ``kemertas/kemertas_sac``."""
+    if len(methods) < 2:
+        return {m: m for m in methods}
+    common = len(os.path.commonprefix(methods))
+    cut = max((i + 1 for i, c in enumerate(methods[0][:common]) if c in "_/"), default=0)
+    return {m: m[cut:] or m for m in methods}
+
+
+def plot(runs, path, metric="reward", reference=True, columns=4, split=None, seeds=False):
+    """Writes the figure to ``path`` and returns its panels' titles, in order: a panel per task, or with ``split``
+    (a config key such as ``noise_dims``) per task and value of that key, as Figure 12 lays out its distractor
+    settings. ``seeds``: draw each seed's curve faintly instead of shading one standard deviation."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    tasks = sorted({run.task for run in runs})
+    panels = _panels(runs, split)
     methods = sorted({run.method for run in runs})
-    colors = {m: f"C{i % 10}" for i, m in enumerate(methods)}
-    columns = min(columns, len(tasks))
-    rows = -(-len(tasks) // columns)
+    columns = min(columns, len(panels))
+    rows = -(-len(panels) // columns)
     fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.3 * rows), squeeze=False)
     drawn = []
-    for ax, task in zip(axes.flat, tasks):
+    for ax, ((task, value), members) in zip(axes.flat, panels.items()):
+        title = task if split is None else f"{task}, {split}={value}"
         if metric == "reward" and reference and (published := reference_curve(task)) is not None:
-            frames, mean, std, seeds = published
-            limit = max(run.evals[-1]["frame"] for run in runs if run.task == task and run.evals)
+            frames, mean, std, count = published
+            limit = max(run.evals[-1]["frame"] for run in members if run.evals)
             keep = frames <= limit  # the published million frames would flatten a short run's curve
             keep[:2] = True
-            ax.plot(frames[keep], mean[keep], color="0.5", linestyle="--", label=f"DrQ-v2, published ({seeds} seeds)")
+            ax.plot(frames[keep], mean[keep], color="0.5", linestyle="--", label=f"DrQ-v2, published ({count} seeds)")
             ax.fill_between(frames[keep], (mean - std)[keep], (mean + std)[keep], color="0.5", alpha=0.15)
-        for method in methods:
-            group = [run for run in runs if run.task == task and run.method == method]
-            column = "episode_reward" if metric == "reward" else (group[0].success_column() if group else None)
+        here = sorted({run.method for run in members})
+        labels = _line_labels(here)
+        for method in here:
+            group = [run for run in members if run.method == method]
+            column = "episode_reward" if metric == "reward" else group[0].success_column()
             curve = mean_curve(group, column) if column else None
             if curve is None:
                 continue
-            frames, mean, std, seeds = curve
-            ax.plot(frames, mean, color=colors[method], label=f"{method} ({seeds} seed{'s' * (seeds > 1)})")
-            ax.fill_between(frames, mean - std, mean + std, color=colors[method], alpha=0.2)
+            frames, mean, std, count = curve
+            color = f"C{methods.index(method) % 10}"
+            ax.plot(frames, mean, color=color, label=f"{labels[method]} ({count} seed{'s' * (count > 1)})")
+            if seeds:
+                for run in group:
+                    ax.plot(*run.curve(column), color=color, alpha=0.25, linewidth=0.8)
+            else:
+                ax.fill_between(frames, mean - std, mean + std, color=color, alpha=0.2)
         if ax.lines:
-            drawn.append(task)
-        ax.set_title(task)
+            drawn.append(title)
+        ax.set_title(title, fontsize="medium")
         ax.set_xlabel("frames")
         ax.set_ylabel("evaluation return" if metric == "reward" else "evaluation success rate")
         ax.legend(fontsize="small")
-    for ax in axes.flat[len(tasks):]:
+    for ax in axes.flat[len(panels):]:
         ax.axis("off")
     if not drawn:
         plt.close(fig)

@@ -29,6 +29,16 @@ class Run:
     num_train_frames: int
     num_eval_episodes: int
     evals: list = field(default_factory=list)  # eval.csv rows, numbers as floats, in frame order
+    config: dict = field(default_factory=dict, repr=False)  # the resolved config.yaml, as plain values
+
+    def setting(self, dotted):
+        """The value of one config key (``noise_dims``, ``srl.margin``) in this run, or a one-sentence error."""
+        value = self.config
+        for part in dotted.split("."):
+            if not isinstance(value, dict) or part not in value:
+                raise UserError(f"{self.path} has no config key {dotted!r}: name a key of its config.yaml")
+            value = value[part]
+        return value
 
     @property
     def finished(self):
@@ -78,7 +88,8 @@ def find_runs(root):
         task = cfg.task_name
         runs.append(Run(path=run_dir, method=_method(root, run_dir, task), task=task, seed=int(cfg.seed),
                         num_train_frames=int(cfg.num_train_frames), num_eval_episodes=int(cfg.num_eval_episodes),
-                        evals=read_evals(eval_csv)))
+                        evals=read_evals(eval_csv),
+                        config=OmegaConf.to_container(cfg)))
     if not runs:
         raise UserError(f"{root} holds no run (a folder with config.yaml and eval.csv): pass the directory "
                         f"that `srl train` or `srl sweep` wrote, e.g. runs/table4")

@@ -29,10 +29,14 @@ class Cell:
     std: float
     seeds: int
     unfinished: int  # runs in the cell whose last evaluation lies before their num_train_frames
+    values: tuple = ()  # the per-seed values, in seed order
 
-    def text(self):
+    def text(self, per_seed=False):
         digits = 0 if abs(self.mean) >= 100 else 1  # the paper's precision: 3345±80, 65.2±7.0
-        return f"{self.mean:.{digits}f} ± {self.std:.{digits}f}" + ("†" if self.unfinished else "")
+        text = f"{self.mean:.{digits}f} ± {self.std:.{digits}f}"
+        if per_seed:  # on a few seeds the spread hides which seed did what: 5.8 ± 0.1 (6 6 6) vs 65 ± 90 (0 200 0)
+            text += " (" + " ".join(f"{v:.{digits}f}" for v in self.values) + ")"
+        return text + ("†" if self.unfinished else "")
 
 
 def seed_value(run, metric, protocol):
@@ -62,9 +66,10 @@ def build(runs, metric="reward", protocol="best"):
             paths = ", ".join(str(run.path) for _, run in members)
             raise UserError(f"{key[0]} on {key[1]} has the same seed twice ({paths}): pass one experiment's "
                             "directory, or give the copies different seeds")
+        members.sort(key=lambda member: member[1].seed)
         values = np.array([value for value, _ in members], dtype=float)
         cells[key] = Cell(float(values.mean()), float(values.std()), len(values),
-                          sum(not run.finished for _, run in members))
+                          sum(not run.finished for _, run in members), tuple(values.tolist()))
     methods = sorted({m for m, _ in cells})
     tasks = sorted({t for _, t in cells})
     return methods, tasks, cells
@@ -83,8 +88,9 @@ def protocol_line(runs, metric, protocol, cells):
     return line
 
 
-def render(runs, metric="reward", protocol="best", fmt="markdown"):
-    """The table as text in ``fmt``, the protocol line first (a comment in CSV and LaTeX)."""
+def render(runs, metric="reward", protocol="best", fmt="markdown", per_seed=False):
+    """The table as text in ``fmt``, the protocol line first (a comment in CSV and LaTeX); ``per_seed`` adds
+    each cell's per-seed values (a ``values`` column in CSV)."""
     if fmt not in FORMATS:
         raise UserError(f"--format {fmt!r} is not one of {', '.join(FORMATS)}")
     methods, tasks, cells = build(runs, metric, protocol)
@@ -100,17 +106,18 @@ def render(runs, metric="reward", protocol="best", fmt="markdown"):
         out = io.StringIO()
         out.write(f"# {line}\n")
         writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(["method", "task", "mean", "std", "seeds", "unfinished"])
+        writer.writerow(["method", "task", "mean", "std", "seeds", "unfinished"] + ["values"] * per_seed)
         for m in methods:
             for t in tasks:
                 if (m, t) in cells:
                     c = cells[m, t]
-                    writer.writerow([m, t, repr(c.mean), repr(c.std), c.seeds, c.unfinished])
+                    writer.writerow([m, t, repr(c.mean), repr(c.std), c.seeds, c.unfinished]
+                                    + [" ".join(map(repr, c.values))] * per_seed)
         return out.getvalue()
     if fmt == "markdown":
         rows = [f"{line}\n", "| method | " + " | ".join(names) + " |", "|---" * (len(tasks) + 1) + "|"]
         for m in methods:
-            texts = [("**{}**" if cells[m, t].mean == best[t] else "{}").format(cells[m, t].text())
+            texts = [("**{}**" if cells[m, t].mean == best[t] else "{}").format(cells[m, t].text(per_seed))
                      if (m, t) in cells else "-" for t in tasks]
             rows.append(f"| {m} | " + " | ".join(texts) + " |")
         return "\n".join(rows) + "\n"
@@ -121,7 +128,7 @@ def render(runs, metric="reward", protocol="best", fmt="markdown"):
     rows = [f"% {line}", r"\begin{tabular}{l" + "r" * len(tasks) + "}", r"\toprule",
             "Methods & " + " & ".join(tex(n) for n in names) + r" \\", r"\midrule"]
     for m in methods:
-        texts = [(r"\textbf{%s}" if cells[m, t].mean == best[t] else "%s") % tex(cells[m, t].text())
+        texts = [(r"\textbf{%s}" if cells[m, t].mean == best[t] else "%s") % tex(cells[m, t].text(per_seed))
                  if (m, t) in cells else "-" for t in tasks]
         rows.append(tex(m) + " & " + " & ".join(texts) + r" \\")
     rows += [r"\bottomrule", r"\end{tabular}"]
