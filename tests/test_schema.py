@@ -15,7 +15,8 @@ from omegaconf import OmegaConf
 
 from srl.agents import make_agent, methods
 from srl.agents.registry import _METHODS
-from srl.config import available, keys_reference, load_config, schema
+from srl.config import available, load_config
+from srl.keys import keys_reference, schema
 from srl.errors import UserError
 from srl.schema import check_values, key, walk
 
@@ -29,7 +30,7 @@ def test_the_keys_reference_is_generated_from_the_schema():
 
 
 def test_every_key_has_help_and_is_read_somewhere():
-    code = "\n".join(p.read_text() for p in SRC.rglob("*.py") if p.name not in ("config.py", "schema.py")
+    code = "\n".join(p.read_text() for p in SRC.rglob("*.py") if p.name not in ("config.py", "keys.py", "schema.py")
                      or p.parent.name != "srl")
     config_py = (SRC / "config.py").read_text()
     unread = []

@@ -105,7 +105,7 @@ def main(argv=None):
         if args.command == "sweep":
             return _sweep(args)
         if args.command == "keys":
-            from srl.config import keys_reference
+            from srl.keys import keys_reference
 
             print(keys_reference(), end="")
             return 0

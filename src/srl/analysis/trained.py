@@ -9,7 +9,8 @@ import torch
 from omegaconf import OmegaConf
 
 from srl.agents import make_agent
-from srl.config import schema, validate
+from srl.config import validate
+from srl.keys import schema
 from srl.envs import FrameStack, make_env, proprio_dim
 from srl.errors import UserError
 from srl.train import checkpoint

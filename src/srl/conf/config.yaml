@@ -1,4 +1,4 @@
-# srl's composition: the typed schema (srl/config.py and each method's section, where every key's default, help
+# srl's composition: the typed schema (srl/keys.py and each method's section, where every key's default, help
 # and allowed values live), then the presets of a method, a task and a backbone. Override on the command line as
 # DrQ-v2 users do: srl train agent=srl task=dmc/walker_walk seed=3 batch_size=512
 defaults:

@@ -7,7 +7,7 @@ from omegaconf import OmegaConf
 
 from srl.agents import methods
 from srl.agents.backbones.sac import SACConfig
-from srl.config import schema
+from srl.keys import schema
 from srl.errors import UserError
 
 # Keys that may change between a run and its resumption without making it another run.
