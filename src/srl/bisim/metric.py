@@ -157,3 +157,43 @@ def mean_margin_target(draw, distances, gamma, mu_c, elementwise):
 
 
 _TARGETS = {"unrolled": unrolled_target, "consecutive": consecutive_target, "mean_margin": mean_margin_target}
+
+
+# --- the rest of the behavioural-metric family (MICo, SimSR, RAP, DeepMDP) ---
+
+def _sqrt(x, tol=1e-9):
+    """sqrt(max(x, tol)): MICo's safe square root, whose gradient stays finite where x reaches 0."""
+    return x.clamp_min(tol).sqrt()
+
+
+def angular_distance(x, y, eps=1e-9):
+    """theta(x, y) = atan2(sqrt(1 - cos^2), cos) in [0, pi], cos = <x, y> / (||x|| ||y|| + eps), MICo's base distance
+    (google-research mico/atari/metric_utils.py ``cosine_distance``)."""
+    cos = (x * y).sum(-1) / (x.norm(dim=-1) * y.norm(dim=-1) + eps)
+    return torch.atan2(_sqrt(1.0 - cos.pow(2)), cos)
+
+
+def mico_distance(x, y, beta, norm_weight=0.5):
+    """U(x, y) = norm_weight (||x||^2 + ||y||^2) + beta theta(x, y): MICo's representation distance (norm_weight 1/2,
+    beta 0.1 in metric_utils.py ``representation_distances``); RAP's reads norm_weight 1, beta 1e-6 (RAP_distance
+    agent/rap.py, ``mico_angular``). Not a metric (U(x, x) = ||x||^2), a diffuse one: MICo's point."""
+    return norm_weight * (x.pow(2).sum(-1) + y.pow(2).sum(-1)) + beta * angular_distance(x, y)
+
+
+def cosine_distance(x, y, eps=1e-9):
+    """1 - cos(x, y): SimSR's distance on L2-normalised latents (SimSR simsr_sac.py, ``compute_dis``)."""
+    return 1.0 - F.cosine_similarity(x, y, dim=-1, eps=eps)
+
+
+def all_pairs(x, y=None):
+    """(x_i, y_j) for every ordered pair (i, j) of the batch, each (B * B, ...), row i * B + j (``y`` defaults to
+    ``x``): MICo's and SimSR's all-against-all batches."""
+    y = x if y is None else y
+    batch = x.shape[0]
+    return x.repeat_interleave(batch, dim=0), y.repeat(batch, *([1] * (y.dim() - 1)))
+
+
+def gaussian_nll(mu, sigma, target):
+    """mean[ 1/2 ((mu - target) / sigma)^2 + log sigma ]: a diagonal Gaussian's negative log-likelihood less its
+    constant, the latent transition loss of DBC, DeepMDP, SimSR and RAP (deep_bisim4control agent/bisim_agent.py)."""
+    return (0.5 * ((mu - target) / sigma).pow(2) + sigma.log()).mean()

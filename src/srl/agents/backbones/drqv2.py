@@ -62,6 +62,8 @@ class DrQV2Agent(Backbone):
         if callable(objectives):
             objectives = objectives(repr_dim)
         self.objectives = torch.nn.ModuleList(objectives).to(self.device)
+        for objective in self.objectives:
+            objective.attach(self)
         if callable(mechanism) and not isinstance(mechanism, torch.nn.Module):
             mechanism = mechanism(repr_dim)
         self.mechanism = mechanism.to(self.device) if mechanism is not None else None

@@ -149,6 +149,8 @@ class SACAgent(Backbone):
         if callable(objectives):
             objectives = objectives(self.encoder.repr_dim)
         self.objectives = nn.ModuleList(objectives).to(self.device)
+        for objective in self.objectives:
+            objective.attach(self)
         self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.lr)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)

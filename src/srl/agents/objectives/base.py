@@ -48,6 +48,9 @@ class Objective(nn.Module, metaclass=abc.ABCMeta):
     def loss(self, agent, encoded, batch, step):
         """Return ``(scalar loss to add to the critic loss, metrics dict of detached scalars)``."""
 
+    def attach(self, agent):
+        """Called once the agent's networks exist (an objective that keeps a target copy of them makes it here)."""
+
     def param_groups(self, lr):
         """Adam parameter groups of this objective: by default all its trainable parameters at ``lr``."""
         return [{"params": [p for p in self.parameters() if p.requires_grad]}]

@@ -14,9 +14,12 @@ An objective that reads the trunk logs ``trunk_saturation``, the fraction of the
 with |z| > 0.99 on the batch: where tanh saturates, its gradient (1 - z^2) vanishes.
 """
 
+import copy
+
 import torch
 import torch.nn as nn
 
+from srl.agents.backbones.base import soft_update
 from srl.data.augment import random_shift
 from srl.nets.actor_critic import pre_tanh, trunk
 from srl.nets.init import weight_init
@@ -64,15 +67,48 @@ class LatentSpace(nn.Module):
         unless ``augment=False`` (what the agent sees when it acts)."""
         return self.encode(agent, obs, augment)
 
-    def encode(self, agent, obs, augment=True):
-        """z of other observations through the current encoder, with gradient unless called under no_grad."""
+    def encode(self, agent, obs, augment=True, encoder=None, trunk=None):
+        """z of other observations through the current encoder (or ``encoder`` and ``trunk``, a target's copies),
+        with gradient unless called under no_grad."""
         if agent.augment and augment:
             obs = _shift(obs, gather=getattr(agent, "gather_crop", None))
-        h = agent.encoder(obs)
+        h = (agent.encoder if encoder is None else encoder)(obs)
+        trunk = agent.critic.trunk if trunk is None else trunk
         if self.kind == "trunk":
-            h = agent.critic.trunk(h)
+            h = trunk(h)
         elif self.kind == "pretanh":
-            h = pre_tanh(agent.critic.trunk, h)
+            h = pre_tanh(trunk, h)
         elif self.kind == "head":
             h = self.head(h)
         return h.float()
+
+
+class TargetLatent(nn.Module):
+    """sg z through a slow copy of the encoder, for the objectives whose targets read one (MICo, SimSR).
+
+    On a backbone that keeps a target encoder (SAC's, moved by its own EMA every ``sac.target_update_freq``
+    steps at ``sac.encoder_tau``, as in the SAC codes of MICo and SimSR) it is that one; on DrQ-v2's, which has
+    none, this module keeps copies of the encoder and the critic trunk and moves them by ``tau`` at each update
+    (``step``). A ``head`` latent goes through the objective's own head, under no_grad.
+    """
+
+    def __init__(self, latent, tau):
+        super().__init__()
+        self.latent, self.tau = latent, tau
+        self.encoder = self.trunk = None
+
+    def attach(self, agent):
+        if getattr(agent, "encoder_target", None) is None:
+            self.encoder = copy.deepcopy(agent.encoder).requires_grad_(False)
+            self.trunk = copy.deepcopy(agent.critic.trunk).requires_grad_(False)
+
+    @torch.no_grad()
+    def forward(self, agent, obs, augment=True):
+        if self.encoder is None:
+            return self.latent.encode(agent, obs, augment, agent.encoder_target, agent.critic_target.trunk)
+        return self.latent.encode(agent, obs, augment, self.encoder, self.trunk)
+
+    def step(self, agent):
+        if self.encoder is not None:
+            soft_update(agent.encoder, self.encoder, self.tau)
+            soft_update(agent.critic.trunk, self.trunk, self.tau)
