@@ -1,4 +1,4 @@
-"""Benchmark the SRL, DBC, DrM and Kemertas et al. updates against DrQ-v2's, measured side by side in one run.
+"""Benchmark the SRL, DBC, DrM, Kemertas et al., MICo, SimSR, RAP and DeepMDP updates against DrQ-v2's, measured side by side in one run.
 
     python benchmarks/bench_objectives.py [--batch-size 256] [--repeats 10] [--precision fp32]
 
@@ -12,7 +12,8 @@ critic's costs a second encoder forward and backward.
 
 Targets: SRL <= 1.15x DrQ-v2 (the pairs reuse the batch's latents; the latent model and f_theta are small MLPs;
 the only extra encoder work is the no-grad pass over the latent model's srl.model_batch_size next frames);
-DrM <= 1.1x (the dormant ratio reuses the actor's forward; the value net's trunk is the extra work). The
+DrM <= 1.1x (the dormant ratio reuses the actor's forward; the value net's trunk is the extra work); MICo,
+SimSR, RAP and DeepMDP <= 1.25x. The
 timed step is not a multiple of DrM's perturbation interval, whose rare resets are not part of the cost.
 """
 
@@ -32,7 +33,8 @@ STEP = 10_000_002  # past the stddev schedule, and not a perturbation step of Dr
 # summed with the critic's (one backward), or a second step with an Adam of its own, after or before it.
 VARIANTS = {"drqv2": [], "srl": [], "srl after": ["srl.encoder_step=after"],
             "srl before": ["srl.encoder_step=before"], "dbc": [], "dbc summed": ["dbc.encoder_step=summed"],
-            "drm": [], "kemertas": [], "kemertas summed": ["kemertas.encoder_step=summed"]}
+            "drm": [], "kemertas": [], "kemertas summed": ["kemertas.encoder_step=summed"],
+            "mico": [], "mico perm": ["mico.pairs=permutation"], "simsr": [], "rap": [], "deepmdp": []}
 
 
 def make_batch(batch_size, window, generator):
@@ -60,11 +62,13 @@ def main():
     parser.add_argument("--repeats", type=int, default=10, help="timed rounds; the best is kept")
     parser.add_argument("--warmup", type=int, default=2)
     parser.add_argument("--precision", default="fp32", choices=("fp32", "bf16"))
+    parser.add_argument("--only", nargs="*", help="time these variants (and drqv2) alone, e.g. --only mico simsr")
     parser.add_argument("overrides", nargs="*", help="config overrides for every agent, key=value")
     args = parser.parse_args()
 
     agents = {}
-    for name, variant in VARIANTS.items():
+    chosen = {n: v for n, v in VARIANTS.items() if not args.only or n == "drqv2" or n in args.only}
+    for name, variant in chosen.items():
         torch.manual_seed(0)
         cfg = load_config([f"agent={name.split()[0]}", f"precision={args.precision}", f"batch_size={args.batch_size}",
                            *variant, *args.overrides])
@@ -86,7 +90,7 @@ def main():
           f"{'x'.join(map(str, OBS_SHAPE))} uint8, {args.precision}, best of {args.repeats} interleaved rounds"
           + (f"; overrides: {' '.join(args.overrides)}" if args.overrides else ""))
     print(f"{'update':<17}{'encoder step':<14}{'best ms':>10}{'median ms':>11}{'/ drqv2':>10}{'target':>9}")
-    targets = {"srl": "<= 1.15", "drm": "<= 1.1"}
+    targets = {"srl": "<= 1.15", "drm": "<= 1.1", **dict.fromkeys(("mico", "simsr", "rap", "deepmdp"), "<= 1.25")}
     for name, agent in agents.items():
         step = agent.encoder_step if len(agent.objectives) else "-"
         print(f"{name:<17}{step:<14}{best[name] * 1e3:>10.1f}{median[name] * 1e3:>11.1f}{best[name] / best['drqv2']:>10.3f}"
