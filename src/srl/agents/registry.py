@@ -3,8 +3,9 @@ that depends on the method (the config's sections and checks, ``make_agent``, th
 method-matrix test) reads the records.
 
 A new method is a module in ``srl/agents/objectives/`` (a loss added to the backbone's) or
-``srl/agents/mechanisms/`` (a change to the backbone's own rule) that ends with ``register(Method(...))``, plus
-``conf/agent/<name>.yaml``: the modules of both packages are imported when the registry is first read.
+``srl/agents/mechanisms/`` (a change to the backbone's own rule) that ends with ``register(Method(...))``; the
+modules of both packages are imported when the registry is first read, and Hydra's ConfigStore gives each
+record its ``agent=<name>`` preset.
 """
 
 import importlib
