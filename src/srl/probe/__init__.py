@@ -1,0 +1,1 @@
+"""What a representation learned, measured against the simulator's true state (``srl probe``)."""
