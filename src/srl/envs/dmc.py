@@ -3,6 +3,9 @@
 ``domain_task`` splits after the longest domain of the suite it starts with (``cup`` means ``ball_in_cup``); names outside the suite go to
 ``dm_control.manipulation`` (``reach_duplo`` -> ``reach_duplo_vision``). Camera 2 for quadruped, 0 otherwise.
 Action repeat sums rewards weighted by the running discount and stops early at the end of an episode.
+Distractors: ``noise_dims`` > 1 appends distractor dimensions to states (:mod:`srl.envs.distractors`), and
+``background`` replaces the floor and the sky of pixels (:mod:`srl.envs.backgrounds`), found by a segmentation
+render: the skybox (id -1) and every plane geom (``floor``, ``ground``, an arena's walls).
 """
 
 import gymnasium as gym
@@ -14,6 +17,10 @@ ensure_gl_backend()
 
 from dm_control import manipulation, suite  # noqa: E402
 from dm_control.mujoco.engine import Camera  # noqa: E402
+from mujoco import mjtGeom, mjtObj  # noqa: E402
+
+from srl.envs.backgrounds import Background  # noqa: E402
+from srl.envs.distractors import DistractorNoise  # noqa: E402
 
 _DOMAIN_ALIASES = {"cup": "ball_in_cup"}
 
@@ -36,7 +43,8 @@ class DMCEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"]}
 
     def __init__(self, name, seed, obs="pixels", action_repeat=2, image_size=84, max_episode_frames=0,
-                 fast_render=False, msaa=True):
+                 fast_render=False, msaa=True, noise_dims=1, noise_scale=1.0, noise_kind="iid", noise_correlation=0.0,
+                 background="none", background_dir=""):
         domain, task = split_name(name)
         self._manipulation = (domain, task) not in suite.ALL_TASKS
         if self._manipulation:
@@ -60,6 +68,17 @@ class DMCEnv(gym.Env):
         if not msaa:
             physics.model.vis.quality.offsamples = 0
         self._fast_render = fast_render
+        self._noise = self._background = None
+        if noise_dims > 1 and obs != "states":
+            raise ValueError(f"noise_dims={noise_dims} adds dimensions to state vectors: with obs=pixels use "
+                             "background= for distractors, or set obs=states")
+        if background != "none":
+            if obs != "pixels" or self._manipulation:
+                raise ValueError(f"background={background} replaces the floor and sky of dm_control suite pixels, "
+                                 f"and {name} with obs={obs} renders none")
+            self._background = Background(background, seed, image_size, background_dir)
+            is_plane = physics.model.geom_type == mjtGeom.mjGEOM_PLANE
+            self._plane_geoms = np.append(is_plane, False)  # index -1 (no geom) reads the extra False
 
         spec = self._env.action_spec()
         self._action_low = spec.minimum.astype(np.float32)
@@ -71,14 +90,24 @@ class DMCEnv(gym.Env):
             if self._manipulation:
                 raise ValueError(f"{name} has no state observations in dm_control.manipulation; use obs=pixels")
             size = sum(int(np.prod(v.shape)) for v in self._env.observation_spec().values())
+            if noise_dims > 1:
+                self._noise = DistractorNoise(size, noise_dims, seed, noise_scale, noise_kind, noise_correlation)
+                size = self._noise.size
             self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
 
     # --- gymnasium API ---
     def reset(self, *, seed=None, options=None):
         if seed is not None:
             self._random_state().seed(seed)
+            for part in (self._noise, self._background):
+                if part is not None:
+                    part.seed(seed)
         self._steps = 0
         time_step = self._env.reset()
+        if self._noise is not None:
+            self._noise.draw(first=True)
+        if self._background is not None:
+            self._background.reset()
         return self._observe(time_step), {}
 
     def step(self, action):
@@ -89,6 +118,8 @@ class DMCEnv(gym.Env):
             time_step = self._env.step(scaled)
             reward += (time_step.reward or 0.0) * discount
             discount *= time_step.discount if time_step.discount is not None else 1.0
+            if self._noise is not None:  # a draw per simulator step, as in the gym suite
+                self._noise.draw()
             if time_step.last():
                 break
         self._steps += 1
@@ -101,6 +132,8 @@ class DMCEnv(gym.Env):
     def render(self, size=None, camera_id=None):
         size = size or self._size
         camera_id = self._camera_id if camera_id is None else camera_id
+        if self._background is not None:
+            return self._render_background(size, camera_id)
         if self._manipulation:
             return self._env.physics.render(size, size, camera_id="front_close")
         if self._fast_render and size == self._size and camera_id == self._camera_id:
@@ -118,19 +151,44 @@ class DMCEnv(gym.Env):
     def get_rng_state(self):
         state = self._random_state().get_state(legacy=False)
         state["state"]["key"] = state["state"]["key"].tolist()
-        return state
+        extra = {name: part.get_state() for name, part in self._distractors()}
+        return {"task": state, **extra} if extra else state  # without distractors, the format of older runs
 
     def set_rng_state(self, state):
+        for name, part in self._distractors():
+            part.set_state(state[name])
+        state = state.get("task", state)
         state = {**state, "state": {**state["state"], "key": np.asarray(state["state"]["key"], dtype=np.uint32)}}
         self._random_state().set_state(state)
 
     # --- internals ---
+    def _distractors(self):
+        return [(name, part) for name, part in (("noise", self._noise), ("background", self._background))
+                if part is not None]
+
+    def _render_background(self, size, camera_id):
+        """The picture with the background where the segmentation render finds the skybox or a plane geom: one
+        more render per frame. Both renders come from one camera, so the agent's pixels are the plain ones."""
+        if self._fast_render and size == self._size and camera_id == self._camera_id:
+            if self._camera is None:
+                self._camera = Camera(self._env.physics, size, size, camera_id)
+            camera = self._camera
+        else:
+            camera = Camera(self._env.physics, size, size, camera_id)
+        picture = camera.render().copy()  # a view of the buffer the segmentation render draws into next
+        ids, types = np.moveaxis(camera.render(segmentation=True), -1, 0)
+        behind = (ids == -1) | self._plane_geoms[np.where(types == mjtObj.mjOBJ_GEOM, ids, -1)]
+        return np.where(behind[..., None], self._background.frame(self._steps, size), picture)
+
     def _random_state(self):
         return self._env.random_state if self._manipulation else self._env.task.random
 
     def _observe(self, time_step):
         if self._obs_mode == "states":
-            return np.concatenate([np.asarray(v, dtype=np.float32).ravel() for v in time_step.observation.values()])
+            state = np.concatenate([np.asarray(v, dtype=np.float32).ravel() for v in time_step.observation.values()])
+            if self._noise is None:
+                return state
+            return np.concatenate([state, self._noise.latest.astype(np.float32)])
         if self._manipulation:
             return np.ascontiguousarray(time_step.observation["front_close"][0].transpose(2, 0, 1))
         return np.ascontiguousarray(self.render().transpose(2, 0, 1))

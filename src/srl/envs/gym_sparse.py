@@ -6,9 +6,9 @@ Two ``gymnasium.Env`` tasks, float64 inside, with a ``sparsity`` factor ``s`` (1
   ``s`` times the failure limits, and 1 on the step that fails, as gym's cart-pole does.
 * :class:`SparsePendulum` (``SparsePendulum-v0``): reward 1 while the pole is within ``1 deg x s`` of upright.
 
-:class:`DistractorNoise` appends fresh N(0, 1) dimensions to every observation. :class:`GymSparseEnv` is what
-``make_env`` returns: the 200-step time limit, the noise, actions in [-1, 1], action repeat, float32
-observations and the generators' state for resume.
+:class:`GymSparseEnv` is what ``make_env`` returns: the 200-step time limit, distractor dimensions
+(:class:`srl.envs.distractors.DistractorNoise`), actions in [-1, 1], action repeat, float32 observations and the
+generators' state for resume.
 
 >>> env = GymSparseEnv("continuous_cartpole", seed=0, sparsity=0.01, noise_dims=2)
 >>> obs, _ = env.reset()
@@ -23,6 +23,7 @@ import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.wrappers import TimeLimit
 
+from srl.envs.distractors import DistractorNoise
 from srl.errors import UserError
 
 MAX_EPISODE_STEPS = 200  # both tasks are registered with max_episode_steps=200 in [KEM] gym_utils/__init__.py
@@ -142,35 +143,6 @@ class SparsePendulum(gym.Env):
         return np.array([math.cos(theta), math.sin(theta), theta_dot])
 
 
-class DistractorNoise(gym.ObservationWrapper):
-    """[KEM]'s ``NoisyObservationWrapper``: ``obs -> concat(obs, xi)``, ``xi ~ N(0, I)`` of size ``(N_m - 1) dim(S)``.
-
-    ``xi`` is drawn afresh at every reset and step from this wrapper's own generator, so the task's initial
-    states under a seed do not depend on ``N_m``. ``N_m = 1`` adds nothing ([KEM]'s scripts omit the wrapper).
-    """
-
-    def __init__(self, env, noise_dims, seed=None):
-        super().__init__(env)
-        if noise_dims < 1:
-            raise ValueError(f"noise_dims={noise_dims} must be at least 1")
-        size = env.observation_space.shape[0]
-        self.num_noise = (noise_dims - 1) * size
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size + self.num_noise,), np.float64)
-        self.seed(seed)
-
-    def seed(self, seed):
-        # A child of the seed, so the noise is not the same stream as the task's own np.random.default_rng(seed).
-        self.noise_rng = np.random.default_rng(None if seed is None else np.random.SeedSequence(seed, spawn_key=(1,)))
-
-    def reset(self, *, seed=None, options=None):
-        if seed is not None:
-            self.seed(seed)
-        return super().reset(seed=seed, options=options)
-
-    def observation(self, observation):
-        return np.concatenate([observation, self.noise_rng.standard_normal(self.num_noise)])
-
-
 TASKS = {"continuous_cartpole": ContinuousCartpole, "sparse_pendulum": SparsePendulum}
 
 
@@ -187,14 +159,17 @@ class GymSparseEnv(gym.Env):
     shorten it) are reported as ``truncated``; the cartpole's failure as ``terminated``.
     """
 
-    def __init__(self, name, seed, obs="states", action_repeat=1, max_episode_frames=0, sparsity=1.0, noise_dims=1):
+    def __init__(self, name, seed, obs="states", action_repeat=1, max_episode_frames=0, sparsity=1.0, noise_dims=1,
+                 noise_scale=1.0, noise_kind="iid", noise_correlation=0.0):
         if obs != "states":
             raise UserError(f"the gym suite has state observations only, so obs={obs} cannot be used: set obs=states")
         self.task = TASKS[name](sparsity=sparsity)
         self._env = TimeLimit(self.task, MAX_EPISODE_STEPS)
+        size = self.task.observation_space.shape[0]
         self._noise = None
         if noise_dims > 1:
-            self._noise = self._env = DistractorNoise(self._env, noise_dims)
+            self._noise = DistractorNoise(size, noise_dims, scale=noise_scale, kind=noise_kind,
+                                          correlation=noise_correlation)
         self.sparsity = self.task.sparsity
         self._action_repeat = action_repeat
         self._max_steps = max_episode_frames // action_repeat if max_episode_frames else None
@@ -202,7 +177,8 @@ class GymSparseEnv(gym.Env):
         self._action_low = self.task.action_space.low
         self._action_high = self.task.action_space.high
         self.action_space = gym.spaces.Box(-1.0, 1.0, self.task.action_space.shape, np.float32)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, self._env.observation_space.shape, np.float32)
+        size = size if self._noise is None else self._noise.size
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
         self._seed(seed)
 
     # --- gymnasium API ---
@@ -211,6 +187,8 @@ class GymSparseEnv(gym.Env):
             self._seed(seed)
         self._steps = 0
         obs, _ = self._env.reset()
+        if self._noise is not None:
+            obs = self._noise.observe(obs, first=True)
         return obs.astype(np.float32), {}
 
     def step(self, action):
@@ -219,6 +197,8 @@ class GymSparseEnv(gym.Env):
         reward = 0.0
         for _ in range(self._action_repeat):
             obs, step_reward, terminated, truncated, _ = self._env.step(scaled)
+            if self._noise is not None:  # a draw per simulator step, as the task moves
+                obs = self._noise.observe(obs)
             reward += step_reward
             if terminated or truncated:
                 break
@@ -231,12 +211,12 @@ class GymSparseEnv(gym.Env):
     # --- reproducible resume ---
     def get_rng_state(self):
         return {"task": self.task.np_random.bit_generator.state,
-                "noise": None if self._noise is None else self._noise.noise_rng.bit_generator.state}
+                "noise": None if self._noise is None else self._noise.get_state()}
 
     def set_rng_state(self, state):
         self.task.np_random.bit_generator.state = state["task"]
         if self._noise is not None:
-            self._noise.noise_rng.bit_generator.state = state["noise"]
+            self._noise.set_state(state["noise"])
 
     # --- internals ---
     def _seed(self, seed):
