@@ -303,7 +303,8 @@ def test_pixels_are_refused_with_one_sentence(task, tmp_path):
     (["task=gym/sparse_pendulum", "noise_dims=two"], "noise_dims"),
     (["task=gym/sparse_pendulum", "save_video=true"], "save_video"),
     (["task=dmc/walker_walk", "sparsity=0.1"], "gym suite only"),
-    (["task=dmc/walker_walk", "noise_dims=2"], "gym suite only"),
+    (["task=dmc/walker_walk", "noise_dims=2"], "obs=states"),
+    (["task=metaworld/pick-place", "noise_dims=2"], "gym and dmc suites only"),
     (["task=dmc/walker_walk", "eval_sparse=true"], "gym suite only"),
     (["task=gym/mountain_car"], "unknown task"),
 ])

@@ -6,6 +6,7 @@
 """
 
 import difflib
+import shlex
 from importlib import resources
 from pathlib import Path
 
@@ -106,8 +107,11 @@ def validate(cfg):
         raise UserError("compile=true compiles the DrQ-v2 backbone's update and the SAC backbone's runs eagerly: "
                         "pass compile=false with backbone=sac")
     _validate_gym(cfg)
+    _validate_distractors(cfg)
     _validate_robotics(cfg)
     _validate_method(cfg, method)
+    if cfg.ood_eval:
+        ood_config(cfg)
 
 
 def _validate_method(cfg, method):
@@ -129,10 +133,78 @@ def _validate_gym(cfg):
         if cfg.save_video:
             raise UserError("the gym suite has no renderer, so it cannot save videos: set save_video=false")
         return
-    changed = [key for key, default in (("sparsity", 1.0), ("noise_dims", 1), ("eval_sparse", False))
-               if cfg[key] != default]
+    changed = [key for key, default in (("sparsity", 1.0), ("eval_sparse", False)) if cfg[key] != default]
     if changed:
         raise UserError(f"{changed[0]}={cfg[changed[0]]} applies to the gym suite only: drop it for {cfg.task_name}")
+
+
+NOISE_KEYS = {"noise_scale": 1.0, "noise_kind": "iid", "noise_correlation": 0.0}
+BACKGROUND_KEYS = {"background": "none", "eval_background": "", "background_dir": ""}
+
+
+def _validate_distractors(cfg):
+    suite = cfg.task_name.partition("/")[0]
+    if cfg.noise_kind == "ar1" and not 0 < cfg.noise_correlation < 1:
+        raise UserError(f"noise_kind=ar1 needs noise_correlation in (0, 1), not {cfg.noise_correlation} (1 would be "
+                        "a random walk, with no stationary scale)")
+    if cfg.noise_kind == "iid" and cfg.noise_correlation != 0:
+        raise UserError(f"noise_correlation={cfg.noise_correlation} correlates noise_kind=ar1 distractors only: "
+                        "add noise_kind=ar1")
+    if cfg.noise_dims > 1 and suite not in ("gym", "dmc"):
+        raise UserError(f"noise_dims={cfg.noise_dims} applies to the gym and dmc suites only: drop it for "
+                        f"{cfg.task_name}")
+    if cfg.noise_dims > 1 and cfg.obs != "states":
+        raise UserError(f"noise_dims={cfg.noise_dims} appends dimensions to state vectors, and obs={cfg.obs} has "
+                        "none: set obs=states, or use background= for pixel distractors")
+    changed = [key for key, default in NOISE_KEYS.items() if cfg[key] != default]
+    if changed and cfg.noise_dims == 1:
+        raise UserError(f"{changed[0]}={cfg[changed[0]]} shapes distractor dimensions, and noise_dims=1 adds none: "
+                        "set noise_dims to 2 or more")
+    changed = [key for key, default in BACKGROUND_KEYS.items() if cfg[key] != default]
+    if changed and (suite != "dmc" or cfg.obs != "pixels"):
+        raise UserError(f"{changed[0]}={cfg[changed[0]]} replaces the background of dmc pixels only: drop it for "
+                        f"{cfg.task_name} with obs={cfg.obs}")
+    videos = "video" in (cfg.background, cfg.eval_background)
+    if videos and not (cfg.background_dir and Path(cfg.background_dir).expanduser().is_dir()):
+        raise UserError(f"background=video reads the images and videos of background_dir, and "
+                        f"{cfg.background_dir!r} is not a folder")
+    if cfg.background_dir and not videos:
+        raise UserError(f"background_dir={cfg.background_dir} is read by background=video (or "
+                        "eval_background=video) only")
+
+
+OOD_KEYS = ("noise_dims", *NOISE_KEYS, *BACKGROUND_KEYS)
+
+
+def ood_config(cfg):
+    """The configuration of the out-of-distribution evaluation env: ``cfg`` with ``cfg.ood_eval``'s overrides,
+    checked as a run's own would be; refused in one sentence if it changes anything but the distractors, the
+    agent's input shape, or nothing at all."""
+    tokens = shlex.split(cfg.ood_eval)
+    for token in tokens:
+        key, sep, _ = token.partition("=")
+        if not sep or key not in OOD_KEYS:
+            raise UserError(f"ood_eval={cfg.ood_eval!r}: {token!r} is not one of the distractor keys "
+                            f"({', '.join(OOD_KEYS)}) set as key=value")
+    try:
+        ood = OmegaConf.merge(cfg, OmegaConf.from_dotlist(tokens), {"ood_eval": ""})
+        validate(ood)
+    except OmegaConfBaseException as error:
+        raise UserError(f"ood_eval={cfg.ood_eval!r}: {_explain_omegaconf(error)}") from None
+    except UserError as error:
+        raise UserError(f"ood_eval={cfg.ood_eval!r}: {error}") from None
+    if ood.noise_dims != cfg.noise_dims:
+        raise UserError(f"ood_eval={cfg.ood_eval!r} changes the agent's input size (noise_dims={cfg.noise_dims} -> "
+                        f"{ood.noise_dims}): change noise_scale, noise_kind or noise_correlation instead")
+    if _evaluated_distractors(ood) == _evaluated_distractors(cfg):
+        raise UserError(f"ood_eval={cfg.ood_eval!r} evaluates the same distractors as the evaluation itself: change "
+                        "one of its settings (eval_background applies before background)")
+    return ood
+
+
+def _evaluated_distractors(cfg):
+    return (*(cfg[key] for key in ("noise_dims", *NOISE_KEYS, "background_dir")),
+            cfg.eval_background or cfg.background)
 
 
 def _validate_robotics(cfg):
@@ -155,9 +227,10 @@ def _validate_robotics(cfg):
 
 
 def _quote_call(override):
-    """``stddev_schedule=linear(1,0.1,500)`` as DrQ-v2 users type it; Hydra's grammar wants it quoted."""
+    """``stddev_schedule=linear(1,0.1,500)`` as DrQ-v2 users type it, and ``ood_eval=noise_scale=2 noise_kind=ar1``
+    as a shell passes it on; Hydra's grammar wants both quoted."""
     key, sep, value = override.partition("=")
-    if sep and "(" in value and value[:1] not in "'\"":
+    if sep and any(c in value for c in "(= ") and value[:1] not in "'\"":
         return f"{key}='{value}'"
     return override
 

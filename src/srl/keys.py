@@ -47,8 +47,23 @@ class RunConfig:
     msaa: bool = key(True, "false turns multisampling off: faster again, edges differ by about 0.7/255")
     sparsity: float = key(1.0, "gym suite: reward limits scaled by s in (0, 1] in the training env (1 = the "
                           "default task)", above=0, most=1)
-    noise_dims: int = key(1, "gym suite: N_m; observations get (N_m - 1) x dim(S) fresh N(0, 1) distractor "
+    noise_dims: int = key(1, "gym and dmc states: N_m; observations get (N_m - 1) x dim(S) fresh distractor "
                           "dimensions (1 = none)", least=1)
+    noise_scale: float = key(1.0, "standard deviation of the distractor dimensions", above=0)
+    noise_kind: str = key("iid", "distractor dimensions: iid (fresh N(0, scale^2) every simulator step) or ar1 "
+                          "(each dimension an AR(1) path with that marginal, restarted at every reset)",
+                          choices=("iid", "ar1"))
+    noise_correlation: float = key(0.0, "noise_kind=ar1: rho in (0, 1), the correlation of consecutive simulator "
+                                   "steps", least=0, most=1)
+    background: str = key("none", "dmc pixels: what replaces the floor and the sky: none, shapes (moving coloured "
+                          "shapes), noise (fresh RGB noise every frame), video (the images and videos of "
+                          "background_dir)", choices=("none", "shapes", "noise", "video"))
+    background_dir: str = key("", "background=video: a folder of images or videos that imageio reads")
+    eval_background: str = key("", "the evaluation env's background ('' = background's kind, another draw)",
+                               choices=("", "none", "shapes", "noise", "video"))
+    ood_eval: str = key("", "a second, out-of-distribution evaluation after each one, logged as ood_* columns of "
+                        "eval.csv: distractor overrides, e.g. 'noise_scale=2 noise_kind=ar1 noise_correlation=0.9' "
+                        "or 'eval_background=noise' ('' = none)")
     eval_sparse: bool = key(False, "gym suite: evaluate on the sparse task instead of the default one")
     camera: str = key("", "metaworld/adroit: the camera ('' = the suite's: corner2, vil_camera)")
     reward: str = key("dense", "metaworld/adroit: dense (MetaWorld's shaped reward; Adroit's on DrM's scale, its "

@@ -19,7 +19,8 @@ def make_env(cfg, seed, evaluation=False, process=None):
     """Build the environment of ``cfg.task_name`` (``suite/name``) with the config's render settings.
 
     ``evaluation=True`` builds the evaluation env: for the gym suite it is the non-sparse task unless
-    ``cfg.eval_sparse`` (spec 6.4: [KEM] applies ``sparsity`` to the training env only). ``process``: True
+    ``cfg.eval_sparse`` (spec 6.4: [KEM] applies ``sparsity`` to the training env only); for dmc pixels its
+    background is ``cfg.eval_background`` when that is set. ``process``: True
     builds it in a worker process of its own (:class:`ProcessEnv`), False in this one; None takes the suite's
     need (MetaWorld and Adroit always get a process) or ``cfg.env_processes`` when that is set.
     """
@@ -32,14 +33,16 @@ def make_env(cfg, seed, evaluation=False, process=None):
         raise UserError(f"the {suite} suite has no task {name!r}: choose one of {names}"
                         + (", or see the README for every name" if suite in _PROCESS_SUITES else ""))
     if suite == "dmc":
+        background = (cfg.eval_background or cfg.background) if evaluation else cfg.background
         class_name, kwargs = "DMCEnv", dict(obs=cfg.obs, action_repeat=cfg.action_repeat, image_size=cfg.image_size,
                                             max_episode_frames=cfg.max_episode_frames, fast_render=cfg.fast_render,
-                                            msaa=cfg.msaa)
+                                            msaa=cfg.msaa, noise_dims=cfg.noise_dims, **noise_keys(cfg),
+                                            background=background, background_dir=cfg.background_dir)
     elif suite == "gym":
         sparsity = cfg.sparsity if not evaluation or cfg.eval_sparse else 1.0
         class_name, kwargs = "GymSparseEnv", dict(obs=cfg.obs, action_repeat=cfg.action_repeat,
                                                   max_episode_frames=cfg.max_episode_frames, sparsity=sparsity,
-                                                  noise_dims=cfg.noise_dims)
+                                                  noise_dims=cfg.noise_dims, **noise_keys(cfg))
     else:
         class_name, camera = _PROCESS_SUITES[suite]
         kwargs = dict(obs=cfg.obs, action_repeat=cfg.action_repeat, image_size=cfg.image_size,
@@ -57,6 +60,10 @@ def make_env(cfg, seed, evaluation=False, process=None):
         return time_renders(getattr(module, class_name)(name, seed, **kwargs))
     except ValueError as error:
         raise UserError(str(error)) from None
+
+
+def noise_keys(cfg):
+    return dict(noise_scale=cfg.noise_scale, noise_kind=cfg.noise_kind, noise_correlation=cfg.noise_correlation)
 
 
 def proprio_dim(cfg):

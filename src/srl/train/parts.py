@@ -1,5 +1,5 @@
 """What a run is made of, built from its config: the training environments (stepped together), the evaluation
-environment, the agent and the replay buffer. ``Trainer`` is handed these (or builds them with
+environment (and with ``ood_eval`` an out-of-distribution one), the agent and the replay buffer. ``Trainer`` is handed these (or builds them with
 :func:`build_parts`), as TD-MPC2's trainer is handed its environment, agent and buffer."""
 
 from dataclasses import dataclass
@@ -8,6 +8,7 @@ import numpy as np
 import torch
 
 from srl.agents import make_agent
+from srl.config import ood_config
 from srl.data.replay import ReplayBuffer
 from srl.envs import make_env, proprio_dim
 from srl.envs.vector import EnvGroup, env_seed
@@ -23,11 +24,14 @@ class Parts:
     buffer: ReplayBuffer
     action_dim: int
     proprio_dim: int  # size of the hand state the agent fuses, 0 for none
+    ood_env: object = None  # the evaluation env under cfg.ood_eval's overrides, or None
 
     def close(self):
         """No environment worker outlives the run."""
         self.train_envs.close()
         self.eval_env.close()
+        if self.ood_env is not None:
+            self.ood_env.close()
 
 
 def build_parts(cfg, device):
@@ -35,15 +39,18 @@ def build_parts(cfg, device):
     networks are made), the agent and the buffer; a failure closes what was started."""
     seeding.seed_everything(cfg.seed)
     process = True if cfg.num_envs > 1 else None
-    envs = []
+    envs, evals = [], []
     try:
         for index in range(cfg.num_envs):
             envs.append(make_env(cfg, env_seed(cfg.seed, index), process=process))
-        eval_env = make_env(cfg, cfg.seed + EVAL_SEED_OFFSET, evaluation=True)
+        evals.append(make_env(cfg, cfg.seed + EVAL_SEED_OFFSET, evaluation=True))
+        if cfg.ood_eval:  # the evaluation's seed: the same initial states, other distractors
+            evals.append(make_env(ood_config(cfg), cfg.seed + EVAL_SEED_OFFSET, evaluation=True))
     except BaseException:
-        for env in envs:
+        for env in envs + evals:
             env.close()
         raise
+    eval_env, ood_env = evals[0], evals[1] if cfg.ood_eval else None
     train_envs = EnvGroup(envs)
     try:
         space = train_envs.observation_space
@@ -59,9 +66,10 @@ def build_parts(cfg, device):
                               num_lanes=cfg.num_envs, sync_free=device_pipeline(cfg, buffer_device))
     except BaseException:
         train_envs.close()
-        eval_env.close()
+        for env in evals:
+            env.close()
         raise
-    return Parts(train_envs, eval_env, agent, buffer, action_dim, hand)
+    return Parts(train_envs, eval_env, agent, buffer, action_dim, hand, ood_env)
 
 
 def device_pipeline(cfg, buffer_device):

@@ -36,6 +36,7 @@ def snapshot(trainer, total_time):
         "action_rng": trainer.action_rng.bit_generator.state,
         "train_env_rng": trainer.train_envs.get_rng_state(),
         "eval_env_rng": trainer.eval_env.get_rng_state(),
+        **({} if trainer.ood_env is None else {"ood_env_rng": trainer.ood_env.get_rng_state()}),
         "logger": trainer.logger.state(),
     }
 
@@ -61,3 +62,5 @@ def restore(trainer, state, path):
     states = state["train_env_rng"]
     trainer.train_envs.set_rng_state(states if isinstance(states, list) else [states])  # from before num_envs
     trainer.eval_env.set_rng_state(state["eval_env_rng"])
+    if trainer.ood_env is not None:  # a run's ood_eval cannot change on resume (srl/train/rundir.py)
+        trainer.ood_env.set_rng_state(state["ood_env_rng"])

@@ -56,6 +56,7 @@ class Trainer:
         self.parts = parts
         self.train_envs, self.eval_env, self.agent, self.buffer = (parts.train_envs, parts.eval_env, parts.agent,
                                                                    parts.buffer)
+        self.ood_env = parts.ood_env
         self.action_dim, self.proprio_dim = parts.action_dim, parts.proprio_dim
         self.action_rng = np.random.default_rng(self.cfg.seed)
         self.progress = Progress(next_checkpoint_frame=self.cfg.checkpoint_every_frames)
@@ -251,6 +252,9 @@ class Trainer:
     def _evaluate(self):
         cfg, progress = self.cfg, self.progress
         figures, frames = evaluate(self.agent, self.eval_env, cfg, self.step, self._proprio, record=cfg.save_video)
+        if figures is not None and self.ood_env is not None:
+            ood, _ = evaluate(self.agent, self.ood_env, cfg, self.step, self._proprio)
+            figures.update({f"ood_{key}": value for key, value in ood.items() if key != "fps"})
         if figures is not None:
             row = {"frame": self.frame, "step": self.step, "update": self.agent.num_updates, "episode": self.episode,
                    **figures, "total_time": self._total_time()}
