@@ -1,14 +1,22 @@
 import subprocess
 import sys
 
+import imageio.v3 as iio
+import numpy as np
 
-def test_doctor_renders_dmc_and_names_the_backend():
-    result = subprocess.run([sys.executable, "-m", "srl.cli", "doctor"], capture_output=True, text=True, timeout=300)
+
+def test_doctor_renders_dmc_and_names_the_backend(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "srl.cli", "doctor", "--out", str(tmp_path)], capture_output=True,
+                            text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "MUJOCO_GL=egl" in result.stdout
     for suite in ("dmc", "metaworld", "adroit"):
         assert f"{suite}: rendered a 3x84x84 uint8 frame" in result.stdout, suite
     assert "mujoco" in result.stdout and "3.3.0" in result.stdout
+    assert f"dmc backgrounds: none, shapes, noise, video frames written to {tmp_path}" in result.stdout
+    frames = [iio.imread(tmp_path / f"background_{kind}.png") for kind in ("none", "shapes", "noise", "video")]
+    assert all(frame.shape == (84, 84, 3) for frame in frames)
+    assert all(not np.array_equal(frames[0], other) for other in frames[1:])
 
 
 def test_doctor_says_what_to_install_when_rendering_fails():

@@ -65,7 +65,9 @@ def main(argv=None):
     sweep.add_argument("--runs-dir", default="runs", help="where the grid's runs go (default runs)")
     sweep.add_argument("--progress-every", type=float, default=30.0, help="seconds between progress lines")
     commands.add_parser("keys", help="print the reference of every config key (docs/config-keys.md), from the schema")
-    commands.add_parser("doctor", help="render one frame per installed suite; print GL backend and versions")
+    doctor = commands.add_parser("doctor", help="render one frame per installed suite (and dmc's backgrounds as "
+                                 "PNGs); print GL backend and versions")
+    doctor.add_argument("--out", help="folder for the background frames (default: <tmp>/srl-doctor)")
     theory = commands.add_parser("theory", help="check the paper's theory (Lemma 4.3, Theorems 4.4/4.5) on finite MDPs")
     theory.add_argument("action", choices=["check"])
     theory.add_argument("--mdps", type=int, default=50, help="random MDPs per family (default 50)")
@@ -112,7 +114,7 @@ def main(argv=None):
         if args.command == "doctor":
             from srl.doctor import doctor
 
-            return doctor()
+            return doctor(args.out)
         if args.command == "theory":
             if args.mdps < 1 or args.states < 2 or args.actions < 1 or not 0 < args.gamma < 1:
                 raise UserError("srl theory check needs --mdps >= 1, --states >= 2, --actions >= 1 and 0 < --gamma < 1")

@@ -1,7 +1,9 @@
 """``srl doctor``: can this machine render each installed suite? Which GL backend, which versions?"""
 
 import os
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -45,7 +47,31 @@ def _render_adroit():
     return _render_in_process("adroit/pen")
 
 
-def doctor():
+def write_background_frames(out):
+    """A walker frame under each background kind, as PNGs in ``out``; the video kind reads a folder of two
+    images made here, so the imageio path is checked too. Returns the paths."""
+    import imageio.v3 as iio
+
+    from srl.envs.backgrounds import KINDS
+    from srl.envs.dmc import DMCEnv
+
+    out = Path(out)
+    folder = out / "background_dir"
+    folder.mkdir(parents=True, exist_ok=True)
+    for index, colour in enumerate(((200, 60, 40), (40, 90, 200))):
+        iio.imwrite(folder / f"frame{index}.png", np.broadcast_to(np.uint8(colour), (64, 64, 3)))
+    paths = []
+    for kind in KINDS:
+        env = DMCEnv("walker_walk", seed=0, background=kind, background_dir=str(folder))
+        frame, _ = env.reset()
+        env.close()
+        paths.append(out / f"background_{kind}.png")
+        iio.imwrite(paths[-1], frame.transpose(1, 2, 0))
+    return paths
+
+
+def doctor(out=None):
+    """``out``: where the background frames go (default: srl-doctor in the temporary directory)."""
     backend = ensure_gl_backend()
     versions = package_versions()
     print(f"MUJOCO_GL={backend}")
@@ -75,6 +101,10 @@ def doctor():
         print(f"{suite}: rendered a {'x'.join(map(str, frame.shape))} {frame.dtype} frame in "
               f"{time.perf_counter() - started:.2f} s" + ("" if ok else " but it looks blank"))
         failures += not ok
+        if suite == "dmc" and ok:
+            paths = write_background_frames(out or Path(tempfile.gettempdir()) / "srl-doctor")
+            print(f"dmc backgrounds: {', '.join(p.stem.split('_', 1)[1] for p in paths)} frames written to "
+                  f"{paths[0].parent}")
     print("gym: continuous_cartpole and sparse_pendulum need no renderer (state observations)")
     renderer = os.environ.get("MUJOCO_GL")
     print(f"GL backend in use: {renderer}")

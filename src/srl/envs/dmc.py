@@ -75,7 +75,7 @@ class DMCEnv(gym.Env):
         if background != "none":
             if obs != "pixels" or self._manipulation:
                 raise ValueError(f"background={background} replaces the floor and sky of dm_control suite pixels, "
-                                 f"and {name} with obs={obs} renders none")
+                                 f"which {name} with obs={obs} does not render")
             self._background = Background(background, seed, image_size, background_dir)
             is_plane = physics.model.geom_type == mjtGeom.mjGEOM_PLANE
             self._plane_geoms = np.append(is_plane, False)  # index -1 (no geom) reads the extra False
