@@ -5,7 +5,7 @@
 A background needs a segmentation render on top of the picture, one more render per observation, plus the
 frame's making (``shapes``, ``noise``) and the compositing. Each rendering setting (default, and
 ``fast_render=true msaa=false``) runs with ``background=none``, ``shapes`` and ``noise``, the envs in
-alternation with random actions and the best round of each kept (``bench_env.run``), so a busy neighbour
+alternation with random actions and the best round of each kept (``bench_env.race``), so a busy neighbour
 moves all of them alike. One agent step renders one observation, so steps/s is observations/s.
 """
 
@@ -13,10 +13,7 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco (srl.envs.gl does the same)
 
-import argparse  # noqa: E402
-
-import numpy as np  # noqa: E402
-from bench_env import run  # noqa: E402
+from bench_env import arguments, race  # noqa: E402
 
 from srl.config import load_config  # noqa: E402
 from srl.envs import make_env  # noqa: E402
@@ -26,24 +23,11 @@ BACKGROUNDS = ("none", "shapes", "noise")
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=200, help="agent steps per timed round")
-    parser.add_argument("--repeats", type=int, default=5, help="timed rounds per env; the best is kept")
-    parser.add_argument("--task", default="dmc/walker_walk", help="a dmc task, suite/name")
-    args = parser.parse_args()
+    args = arguments(__doc__, "a dmc task, suite/name")
 
     envs = {(rendering, kind): make_env(load_config([f"task={args.task}", f"background={kind}", *overrides]), seed=0)
             for rendering, overrides in RENDERING.items() for kind in BACKGROUNDS}
-    rngs = {name: np.random.default_rng(0) for name in envs}
-    for name, env in envs.items():
-        env.reset()
-        run(env, rngs[name], 10)  # warm-up: GL context, shaders, first renders
-    best = dict.fromkeys(envs, 0.0)
-    for _ in range(args.repeats):
-        for name, env in envs.items():
-            best[name] = max(best[name], run(env, rngs[name], args.steps))
-    for env in envs.values():
-        env.close()
+    best = race(envs, args.steps, args.repeats)
 
     print(f"{args.task}, action repeat 2, 84x84, MUJOCO_GL={os.environ.get('MUJOCO_GL')}, best of {args.repeats} "
           f"rounds of {args.steps} steps; steps/s")

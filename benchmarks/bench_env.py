@@ -43,27 +43,38 @@ def run(env, rng, steps):
     return steps / elapsed
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=200, help="agent steps per timed round")
-    parser.add_argument("--repeats", type=int, default=5, help="timed rounds per setting; the best is kept")
-    parser.add_argument("--task", default="dmc/walker_walk", help="suite/name; a bare name is a dmc task")
-    args = parser.parse_args()
-    task = args.task if "/" in args.task else f"dmc/{args.task}"
-
-    envs = {name: make_env(load_config([f"task={task}", "action_repeat=2", "image_size=84", *overrides]), seed=0)
-            for name, overrides in SETTINGS.items()}
+def race(envs, steps, repeats):
+    """Warm each env up, then time them in alternation, ``repeats`` rounds of ``steps`` agent steps; returns the
+    best round's steps/s of each and closes them."""
     rngs = {name: np.random.default_rng(0) for name in envs}
     for name, env in envs.items():
         obs, _ = env.reset()
         assert obs.shape == (3, 84, 84) and obs.dtype == np.uint8, obs.shape
         run(env, rngs[name], 10)  # warm-up: GL context, shaders, first renders
     best = dict.fromkeys(envs, 0.0)
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         for name, env in envs.items():
-            best[name] = max(best[name], run(env, rngs[name], args.steps))
+            best[name] = max(best[name], run(env, rngs[name], steps))
     for env in envs.values():
         env.close()
+    return best
+
+
+def arguments(doc, task_help="suite/name; a bare name is a dmc task"):
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=200, help="agent steps per timed round")
+    parser.add_argument("--repeats", type=int, default=5, help="timed rounds per env; the best is kept")
+    parser.add_argument("--task", default="dmc/walker_walk", help=task_help)
+    return parser.parse_args()
+
+
+def main():
+    args = arguments(__doc__)
+    task = args.task if "/" in args.task else f"dmc/{args.task}"
+
+    envs = {name: make_env(load_config([f"task={task}", "action_repeat=2", "image_size=84", *overrides]), seed=0)
+            for name, overrides in SETTINGS.items()}
+    best = race(envs, args.steps, args.repeats)
 
     import mujoco
 
