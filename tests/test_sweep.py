@@ -177,5 +177,13 @@ def test_the_learning_benchmarks_are_grids_of_their_own():
     assert (cpu.task_name, cpu.num_train_frames, cpu.batch_size, cpu.backbone.name) == (
         "gym/sparse_pendulum", 12000, 128, "sac")
     assert cpu.stddev_schedule == "linear(1.0,0.1,4000)" and not cpu.kemertas.max_norm
+    states = load_grid("family_states")
+    assert len(states.runs) == 3 * 4 * 3 * 8
+    ar1 = next(r.cfg for r in states.runs if r.variant == "ar1" and r.cfg.agent.name == "rap")
+    assert (ar1.noise_dims, ar1.noise_kind, ar1.backbone.name, ar1.obs) == (2, "ar1", "sac", "states")
+    assert "noise_scale=3" in ar1.ood_eval
+    pixels = load_grid("family_pixels")
+    assert len(pixels.runs) == 3 * 4 * 2 * 8
+    assert {r.cfg.background for r in pixels.runs} == {"none", "shapes"}
     precisions = {r.cfg.precision for r in load_grid("bf16").runs}
     assert precisions == {"fp32", "bf16"}
