@@ -1,4 +1,4 @@
-"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl plot <dir>``, ``srl stats <dir>``, ``srl similarity <run>``, ``srl heatmap <run>...``, ``srl sweep experiment=<grid>``, ``srl keys``, ``srl doctor``, ``srl theory check``."""
+"""The ``srl`` command: ``srl train [key=value ...]``, ``srl table <dir>``, ``srl plot <dir>``, ``srl stats <dir>``, ``srl similarity <run>``, ``srl heatmap <run>...``, ``srl sweep experiment=<grid>``, ``srl probe <runs>``, ``srl keys``, ``srl doctor``, ``srl theory check``."""
 
 import argparse
 import os
@@ -56,6 +56,14 @@ def main(argv=None):
     heat.add_argument("--frames", type=int, default=4, help="frames per run (default 4)")
     heat.add_argument("--every", type=int, default=25, help="steps between the frames (default 25)")
     heat.add_argument("--out", help="image path (default: <first run>/heatmap.png)")
+    probe = commands.add_parser("probe", help="what each run's representation knows of the true state: task "
+                                "information, distractor leakage, collapse, metric alignment")
+    probe.add_argument("runs", nargs="+", help="finished run directories, or directories of runs (a sweep's)")
+    probe.add_argument("--states", type=int, default=1000, help="probe states per task, pooled over its runs "
+                       "(default 1000)")
+    probe.add_argument("--over-training", action="store_true", help="probe every weights/frame_<k>.pt the runs kept "
+                       "(keep_weights_every_frames) and draw the figures over training")
+    probe.add_argument("--out", help="where probe.json and the figure go (default: the first directory given)")
     sweep = commands.add_parser("sweep", help="run an experiment grid as Ray tasks, locally or on a cluster")
     sweep.add_argument("overrides", nargs="+", help="experiment=<grid> (one of srl's grids, experiments/<grid>.yaml of the working directory, or a path), then "
                        "key=value overrides for every run")
@@ -106,6 +114,8 @@ def main(argv=None):
             return 0
         if args.command == "sweep":
             return _sweep(args)
+        if args.command == "probe":
+            return _probe(args)
         if args.command == "keys":
             from srl.keys import keys_reference
 
@@ -197,6 +207,25 @@ def _stats(args):
     out.parent.mkdir(parents=True, exist_ok=True)
     intervals_path = plot_profiles(matrices, out, points, intervals, args.reps, args.seed)
     print(f"performance profiles: {out}; interval estimates: {intervals_path}")
+    return 0
+
+
+def _probe(args):
+    from pathlib import Path
+
+    try:
+        import sklearn  # noqa: F401
+    except ImportError:
+        raise UserError('srl probe needs scikit-learn: pip install -e ".[probe]"') from None
+    from srl.probe.run import plot, probe, table, write
+
+    results = probe(args.runs, args.states, args.over_training)
+    print(table(results), end="")
+    out = Path(args.out) if args.out else Path(args.runs[0])
+    print(f"figures: {write(results, out)}")
+    if len({(r.method, r.task) for r in results}) > 1 or args.over_training:
+        name = "probe_over_training.png" if args.over_training else "probe.png"
+        print(f"figure: {plot(results, out / name, args.over_training)}")
     return 0
 
 

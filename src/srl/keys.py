@@ -113,6 +113,9 @@ class RunConfig:
     use_tb: bool = key(True, "TensorBoard events")
     save_checkpoint: bool = key(True, "keep checkpoint.pt (resumable runs)")
     checkpoint_every_frames: int = key(100_000, "frames between checkpoints", least=1)
+    keep_weights_every_frames: int = key(0, "keep the agent's weights at the first evaluation past every multiple "
+                                         "of this many frames, in weights/frame_<k>.pt, for srl probe "
+                                         "--over-training (0 = none; weights only, not resumable)", least=0)
     agent: AgentConfig = section(AgentConfig, "the method")
     backbone: BackboneConfig = section(BackboneConfig, "the backbone")
     sac: SACConfig = section(SACConfig, "the SAC backbone's keys")

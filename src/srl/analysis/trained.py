@@ -34,9 +34,12 @@ class Trained:
             self.env = None
 
 
-def load_trained(run_dir):
+def load_trained(run_dir, weights=None, env=True):
+    """The run's agent from ``checkpoint.pt`` (or ``weights``, a file of ``weights/`` the run kept), with its
+    evaluation environment unless ``env=False``."""
     run_dir = Path(run_dir)
-    config_path, state_path = run_dir / "config.yaml", run_dir / "checkpoint.pt"
+    config_path = run_dir / "config.yaml"
+    state_path = Path(weights) if weights is not None else run_dir / "checkpoint.pt"
     if not config_path.is_file():
         raise UserError(f"{run_dir} is not a run directory (it has no config.yaml): pass a runs/.../seed<k> folder")
     if not state_path.is_file():
@@ -45,31 +48,39 @@ def load_trained(run_dir):
     cfg = OmegaConf.merge(OmegaConf.structured(schema()), OmegaConf.load(config_path))
     validate(cfg)
     OmegaConf.set_readonly(cfg, True)
-    env = make_env(cfg, cfg.seed + EVAL_SEED_OFFSET, evaluation=True)
-    space = env.observation_space
+    made = make_env(cfg, cfg.seed + EVAL_SEED_OFFSET, evaluation=True)
+    space = made.observation_space
     obs_dtype = torch.uint8 if space.dtype == np.uint8 else torch.float32
     obs_shape = (space.shape[0] * cfg.frame_stack, *space.shape[1:])
+    action_dim = made.action_space.shape[0]
+    if not env:
+        made.close()
+        made = None
     torch.manual_seed(cfg.seed)
-    agent = make_agent(cfg, obs_shape, obs_dtype, env.action_space.shape[0], "cpu", proprio_dim(cfg))
+    agent = make_agent(cfg, obs_shape, obs_dtype, action_dim, "cpu", proprio_dim(cfg))
     try:
         agent.load_state_dict(checkpoint.load(state_path)["agent"])
     except (KeyError, RuntimeError, ValueError) as error:
-        env.close()
+        if made is not None:
+            made.close()
         raise UserError(f"{state_path} does not match the networks of its config.yaml ({type(error).__name__}): "
                         "was the run directory copied together from two runs?") from None
-    return Trained(run_dir, cfg, agent, env)
+    return Trained(run_dir, cfg, agent, made)
 
 
-def rollout(trained, steps, render_size=None):
-    """``steps`` consecutive evaluation states of the trained policy (mean actions), over as many episodes as it
-    takes: {"obs": stacked observations, "proprio": hand states or None, "frames": HxWx3 uint8 pictures}. The
-    pictures are the newest frame of each pixel observation, or ``env.render(render_size)`` on states."""
-    cfg, agent, env = trained.cfg, trained.agent, trained.env
+def rollout(trained, steps, render_size=None, env=None, frames=True, true_states=False):
+    """``steps`` consecutive evaluation states of the trained policy (mean actions) on ``env`` (the run's evaluation
+    env by default), over as many episodes as it takes: {"obs": stacked observations, "proprio": hand states or
+    None, "frames": HxWx3 uint8 pictures (with ``frames``), "state", "distractors": the env's ``true_state()``
+    of each (with ``true_states``)}. The pictures are the newest frame of each pixel observation, or
+    ``env.render(render_size)`` on states."""
+    cfg, agent = trained.cfg, trained.agent
+    env = trained.env if env is None else env
     pixels = cfg.obs == "pixels"
-    if not pixels and not hasattr(env, "render"):
+    if frames and not pixels and not hasattr(env, "render"):
         raise UserError(f"{cfg.task_name} runs on states and its environment draws no pictures: "
                         "pass a pixel run (a dmc, metaworld or adroit task)")
-    observations, hands, frames = [], [], []
+    observations, hands, pictures, states, distractors = [], [], [], [], []
     done = True
     while len(observations) < steps:
         if done:
@@ -79,14 +90,24 @@ def rollout(trained, steps, render_size=None):
         hand = info.get("proprio") if cfg.proprio else None
         observations.append(stacked)
         hands.append(hand)
-        frames.append(np.ascontiguousarray(stacked[-3:].transpose(1, 2, 0)) if pixels else env.render(render_size))
+        if frames:
+            pictures.append(np.ascontiguousarray(stacked[-3:].transpose(1, 2, 0)) if pixels else env.render(render_size))
+        if true_states:
+            truth = env.true_state()
+            states.append(truth["state"])
+            distractors.append(truth["distractors"])
         with torch.no_grad():
             action = agent.act(stacked, step=10**9, eval_mode=True, proprio=hand)
         obs, _, terminated, truncated, info = env.step(action)
         stacked = stack.push(obs)
         done = terminated or truncated
-    return {"obs": np.stack(observations), "proprio": np.stack(hands) if cfg.proprio else None,
-            "frames": np.stack(frames)}
+    data = {"obs": np.stack(observations), "proprio": np.stack(hands) if cfg.proprio else None}
+    if frames:
+        data["frames"] = np.stack(pictures)
+    if true_states:
+        data["state"] = np.stack(states)
+        data["distractors"] = None if distractors[0] is None else np.stack(distractors)
+    return data
 
 
 def features(trained, obs):

@@ -278,7 +278,12 @@ class AdroitEnv(gym.Env):
                                "this gymnasium-robotics is not the 1.4.2 the proprioception was checked against")
         return found
 
+    def true_state(self):
+        """The suite's state vector of the last observation (whatever the observation mode); no distractors."""
+        return {"state": np.array(self._state, dtype=np.float64), "distractors": None}
+
     def _observe(self, state):
+        self._state = state
         if self._obs_mode == "states":
             return state.astype(np.float32)
         return np.ascontiguousarray(self.render().transpose(2, 0, 1))

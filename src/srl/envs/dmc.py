@@ -147,6 +147,12 @@ class DMCEnv(gym.Env):
         self._camera = None
         self._env.close()
 
+    def true_state(self):
+        """The simulator's state (qpos, qvel) and the distractor values of the last observation (or None)."""
+        data = self._env.physics.data
+        return {"state": np.concatenate([data.qpos, data.qvel]).astype(np.float64),
+                "distractors": None if self._noise is None else self._noise.latest.copy()}
+
     # --- reproducible resume ---
     def get_rng_state(self):
         state = self._random_state().get_state(legacy=False)

@@ -208,6 +208,12 @@ class GymSparseEnv(gym.Env):
         truncated = truncated and not terminated  # a failure on the last allowed step is still a failure
         return obs.astype(np.float32), float(reward), bool(terminated), bool(truncated), {}
 
+    def true_state(self):
+        """The task's own state (cartpole's x, x_dot, theta, theta_dot; the pendulum's theta, theta_dot) and the
+        distractor values of the last observation (or None)."""
+        return {"state": np.array(self.task.state, dtype=np.float64),
+                "distractors": None if self._noise is None else self._noise.latest.copy()}
+
     # --- reproducible resume ---
     def get_rng_state(self):
         return {"task": self.task.np_random.bit_generator.state,

@@ -194,7 +194,12 @@ class MetaWorldEnv(gym.Env):
         set_env_rng(self._env.unwrapped, state)
 
     # --- internals ---
+    def true_state(self):
+        """The suite's state vector of the last observation (whatever the observation mode); no distractors."""
+        return {"state": np.array(self._state, dtype=np.float64), "distractors": None}
+
     def _observe(self, state):
+        self._state = state
         if self._obs_mode == "states":
             return np.asarray(state, dtype=np.float32)
         return np.ascontiguousarray(self.render().transpose(2, 0, 1))

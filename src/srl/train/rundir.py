@@ -11,7 +11,7 @@ from srl.keys import schema
 from srl.errors import UserError
 
 # Keys that may change between a run and its resumption without making it another run.
-RESUMABLE_KEYS = {"num_train_frames", "device", "replay_device", "save_video", "use_tb", "save_checkpoint",
+RESUMABLE_KEYS = {"num_train_frames", "keep_weights_every_frames", "device", "replay_device", "save_video", "use_tb", "save_checkpoint",
                   "checkpoint_every_frames", "runs_dir", "num_eval_episodes", "eval_every_frames",
                   "compile", "cuda_graphs", "capturable", "device_pipeline", "env_processes"}
 # Keys added after runs were made with the behaviour they now switch: a run whose config lacks one had this

@@ -263,6 +263,7 @@ class Trainer:
             self._bar.set_postfix(self._postfix, refresh=False)
         if frames:
             save_video(self.run_dir, self.frame, frames)
+        self._keep_weights()
         progress.last_eval_frame = self.frame
         while progress.next_eval_frame <= self.frame:
             progress.next_eval_frame += cfg.eval_every_frames
@@ -274,6 +275,19 @@ class Trainer:
         while progress.next_checkpoint_frame <= self.frame:
             progress.next_checkpoint_frame += self.cfg.checkpoint_every_frames
         checkpoint.save(snapshot(self, self._total_time()), self.checkpoint_path)
+
+    def _keep_weights(self):
+        """The agent's weights at the first evaluation at or past each multiple of keep_weights_every_frames (frame 0
+        included: the untrained encoder is the probes' baseline); a resumed run finds what it kept by the names."""
+        every = self.cfg.keep_weights_every_frames
+        if not every:
+            return
+        folder = self.run_dir / "weights"
+        kept = {int(p.stem.partition("_")[2]) // every for p in folder.glob("frame_*.pt")}
+        if self.frame // every not in kept:
+            folder.mkdir(exist_ok=True)
+            checkpoint.save({"agent": self.agent.state_dict(), "frame": self.frame},
+                            folder / f"frame_{self.frame:09d}.pt")
 
     def _restore(self, state):
         restore(self, state, self.checkpoint_path)

@@ -1,0 +1,232 @@
+"""``srl probe``: what each run's representation knows about the simulator's true state.
+
+For each task, a probe set: states visited by every run's own policy (mean actions) on fresh environments
+seeded alike (``PROBE_SEED``), pooled, so that every run of a task is measured on the same states (about
+``--states`` in all), each with the simulator's true state and, where there are distractor dimensions, their
+values. Each run's encoder output ``h`` and its objective's latent ``z`` (the critic trunk's output for
+DrQ-v2, the encoder's on SAC) are then measured (``srl/probe/metrics.py``), with the critic's value
+``V(s) = min_k Q_k(s, pi(s))`` for the alignment with value gaps. An ``h`` wider than 4096 (the pixel encoder's
+39200) is first reduced to its 256 principal components on the probe set, which the table says.
+"""
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from srl.analysis.runs import find_runs
+from srl.analysis.trained import features, load_trained, rollout, value
+from srl.envs import make_env
+from srl.errors import UserError
+from srl.probe.metrics import alignment, effective_rank, ridge_r2, sample_pairs, saturation, spread
+
+PROBE_SEED = 20_000  # apart from training (seed) and evaluation (seed + 10_000) episodes
+PCA_ABOVE, PCA_DIMS = 4096, 256
+CHUNK = 256  # observations per forward pass
+PAIRS = 20_000  # sampled pairs for spread and alignment
+METRICS = ("task_r2", "leakage_r2", "effective_rank", "spread", "saturation", "state_alignment", "value_alignment")
+
+
+@dataclass
+class ProbeSet:
+    obs: np.ndarray
+    proprio: object  # (N, P) hand states or None
+    state: np.ndarray  # (N, K) the simulator's true state
+    distractors: object  # (N, M) distractor values or None
+
+
+@dataclass
+class Probed:
+    run: Path
+    method: str
+    task: str
+    seed: int
+    frame: int
+    figures: dict  # {"encoder": {metric: value}, "latent": {metric: value}}
+
+
+def probe_set(runs, count):
+    """The pooled probe set of one task's runs: ceil(count / len(runs)) states from each run's own policy."""
+    share = max(1, math.ceil(count / len(runs)))
+    parts = []
+    for run in runs:
+        trained = load_trained(run, env=False)
+        env = make_env(trained.cfg, PROBE_SEED, evaluation=True)
+        try:
+            parts.append(rollout(trained, share, env=env, frames=False, true_states=True))
+        finally:
+            env.close()
+
+    def joined(key):
+        return None if parts[0][key] is None else np.concatenate([p[key] for p in parts])
+
+    return ProbeSet(joined("obs"), joined("proprio"), joined("state"), joined("distractors"))
+
+
+@torch.no_grad()
+def representations(trained, probe):
+    """(h, z, V, z ends in a tanh) of the probe set through the trained agent."""
+    agent = trained.agent
+    objective = agent.objectives[0] if len(agent.objectives) else None
+    latent = getattr(objective, "latent", None)
+    hs, zs, vs = [], [], []
+    for start in range(0, len(probe.obs), CHUNK):
+        obs = torch.as_tensor(probe.obs[start:start + CHUNK])
+        proprio = None if probe.proprio is None else torch.as_tensor(probe.proprio[start:start + CHUNK]).float()
+        h = agent.encoder(obs)
+        z = latent.encode(agent, obs, augment=False) if latent is not None else features(trained, obs)
+        hs.append(h.float().numpy())
+        zs.append(z.float().numpy())
+        vs.append(value(trained, h, proprio).float().squeeze(-1).numpy())
+    tanh = not trained.sac and (latent is None or latent.kind in ("trunk", "head"))
+    return np.concatenate(hs), np.concatenate(zs), np.concatenate(vs), tanh
+
+
+def measure(latent, probe, values, tanh, pairs):
+    figures = {"dims": int(latent.shape[1]), "task_r2": ridge_r2(latent, probe.state),
+               "leakage_r2": ridge_r2(latent, probe.distractors) if probe.distractors is not None else None,
+               "effective_rank": effective_rank(latent), "spread": spread(latent, pairs),
+               "saturation": saturation(latent) if tanh else None,
+               "state_alignment": alignment(latent, probe.state, pairs),
+               "value_alignment": alignment(latent, values, pairs)}
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in figures.items()}
+
+
+def reduce(h):
+    """h itself, or its PCA_DIMS principal components when it is wider than PCA_ABOVE."""
+    if h.shape[1] <= PCA_ABOVE:
+        return h, False
+    from sklearn.decomposition import PCA
+
+    return PCA(PCA_DIMS, svd_solver="randomized", random_state=0).fit_transform(h), True
+
+
+def probe_one(run, probe, pairs, weights=None):
+    trained = load_trained(run.path, weights=weights, env=False)
+    h, z, values, tanh = representations(trained, probe)
+    h, reduced = reduce(h)
+    figures = {"encoder": measure(h, probe, values, False, pairs), "latent": measure(z, probe, values, tanh, pairs)}
+    figures["encoder"]["pca"] = reduced
+    frame = torch.load(weights, map_location="cpu", weights_only=True)["frame"] if weights else run.evals[-1]["frame"]
+    return Probed(run.path, run.method, run.task, run.seed, int(frame), figures)
+
+
+def probe(paths, count=1000, over_training=False):
+    """Probe the runs under ``paths`` (run directories or directories of runs): [Probed], a row per run (per kept
+    weights file and run with ``over_training``)."""
+    if count < 20:
+        raise UserError("srl probe needs --states >= 20 for a cross-validated R^2 to mean anything")
+    runs = [run for path in paths for run in find_runs(path)]
+    missing = [str(run.path) for run in runs if not (run.path / "checkpoint.pt").is_file()]
+    if missing:
+        raise UserError(f"{missing[0]} has no checkpoint.pt: finish the run (or train with save_checkpoint=true)")
+    results = []
+    for task in sorted({run.task for run in runs}):
+        members = [run for run in runs if run.task == task]
+        data = probe_set([run.path for run in members], count)
+        pairs = sample_pairs(len(data.obs), PAIRS)
+        for run in members:
+            kept = sorted((run.path / "weights").glob("frame_*.pt")) if over_training else [None]
+            if over_training and not kept:
+                raise UserError(f"{run.path} kept no weights: train with keep_weights_every_frames=<k> to probe it "
+                                "over training")
+            results.extend(probe_one(run, data, pairs, weights) for weights in kept)
+    return results
+
+
+def by_method(results):
+    """{(method, task, frame or None): {"encoder"/"latent": {metric: (mean, std, seeds)}}}, means over seeds."""
+    groups = {}
+    for r in results:
+        groups.setdefault((r.method, r.task), []).append(r)
+    summary = {}
+    for key, members in groups.items():
+        summary[key] = {}
+        for part in ("encoder", "latent"):
+            summary[key][part] = {}
+            for metric in ("dims", *METRICS):
+                values = [m.figures[part][metric] for m in members if m.figures[part].get(metric) is not None]
+                if values:
+                    summary[key][part][metric] = (float(np.mean(values)), float(np.std(values)), len(values))
+    return summary
+
+
+def table(results):
+    """Markdown: the latent's and the encoder's figures, a row per run, then per method (mean ± std over seeds)."""
+    def cell(value):
+        return "-" if value is None else f"{value:.3f}" if isinstance(value, float) else str(value)
+
+    head = ["method", "task", "seed", "frame", *(f"z {m}" for m in METRICS), "h task_r2", "h leakage_r2",
+            "h effective_rank"]
+    rows = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    for r in results:
+        z, h = r.figures["latent"], r.figures["encoder"]
+        rows.append("| " + " | ".join([r.method, r.task, str(r.seed), str(r.frame), *(cell(z[m]) for m in METRICS),
+                                       cell(h["task_r2"]), cell(h["leakage_r2"]), cell(h["effective_rank"])]) + " |")
+    lines = ["Per run (z: the objective's latent; h: the encoder output"
+             + (", PCA to 256 dimensions" if any(r.figures["encoder"]["pca"] for r in results) else "") + "):", "",
+             *rows, "", "Per method, mean ± std over seeds:", ""]
+    head = ["method", "task", "seeds", *(f"z {m}" for m in METRICS), "h task_r2", "h leakage_r2"]
+    lines += ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    final = [r for r in results if r.frame == max(s.frame for s in results if s.run == r.run)]
+    for (method, task), parts in sorted(by_method(final).items()):
+        def stat(part, metric):
+            value = parts[part].get(metric)
+            return "-" if value is None else f"{value[0]:.3f} ± {value[1]:.3f}"
+        seeds = max((v[2] for v in parts["latent"].values()), default=0)
+        lines.append("| " + " | ".join([method, task, str(seeds), *(stat("latent", m) for m in METRICS),
+                                        stat("encoder", "task_r2"), stat("encoder", "leakage_r2")]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write(results, out):
+    """probe.json beside each run (its latest figures) and ``out``/probe.json with every row."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [{"run": str(r.run), "method": r.method, "task": r.task, "seed": r.seed, "frame": r.frame, **r.figures}
+            for r in results]
+    for r, row in zip(results, rows):
+        if r.frame == max(s.frame for s in results if s.run == r.run):
+            (Path(r.run) / "probe.json").write_text(json.dumps(row, indent=1))
+    (out / "probe.json").write_text(json.dumps(rows, indent=1))
+    return out / "probe.json"
+
+
+def plot(results, path, over_training=False):
+    """Bars of the latent's figures per method (mean ± std over seeds), a panel per metric and a group per task;
+    with ``over_training`` a curve per method over the kept frames."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    shown = [m for m in METRICS if any(r.figures["latent"].get(m) is not None for r in results)]
+    fig, axes = plt.subplots(1, len(shown), figsize=(3.6 * len(shown), 3.4), squeeze=False)
+    methods = sorted({(r.method, r.task) for r in results})
+    for ax, metric in zip(axes[0], shown):
+        if over_training:
+            for i, (method, task) in enumerate(methods):
+                by_frame = {}
+                for r in results:
+                    if (r.method, r.task) == (method, task) and r.figures["latent"].get(metric) is not None:
+                        by_frame.setdefault(r.frame, []).append(r.figures["latent"][metric])
+                frames = sorted(by_frame)
+                ax.plot(frames, [np.mean(by_frame[f]) for f in frames], color=f"C{i % 10}", label=f"{method} {task}")
+            ax.set_xlabel("frames")
+        else:
+            summary = by_method(results)
+            for i, key in enumerate(methods):
+                value = summary[key]["latent"].get(metric)
+                if value is not None:
+                    ax.bar(i, value[0], yerr=value[1], color=f"C{i % 10}", label=f"{key[0]} {key[1]}")
+            ax.set_xticks([])
+        ax.set_title(metric, fontsize="medium")
+    axes[0][0].legend(fontsize="x-small")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
