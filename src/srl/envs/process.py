@@ -19,7 +19,7 @@ from multiprocessing.connection import Connection
 
 from srl.errors import UserError
 
-_CALLS = ("reset", "step", "render", "get_rng_state", "set_rng_state", "take_render_seconds")
+_CALLS = ("reset", "step", "render", "get_rng_state", "set_rng_state", "take_render_seconds", "true_state")
 
 
 def serve(fd):

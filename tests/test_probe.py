@@ -1,0 +1,110 @@
+"""srl probe end to end on tiny trained runs, the weights kept over training, and the true state each suite records."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from srl.config import load_config
+from srl.envs import make_env
+from srl.train.trainer import Trainer
+
+TINY = ["task=gym/continuous_cartpole", "noise_dims=2", "num_train_frames=900", "num_seed_frames=200",
+        "eval_every_frames=300", "num_eval_episodes=1", "hidden_dim=32", "feature_dim=8", "batch_size=16",
+        "keep_weights_every_frames=600"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("probe")
+    for agent, seed in (("srl", 1), ("dbc", 1), ("dbc", 2)):
+        Trainer(load_config([f"agent={agent}", f"seed={seed}", f"runs_dir={root}", "experiment=p", *TINY]),
+                quiet=True).run()
+    return root / "p"
+
+
+def srl(*args):
+    return subprocess.run([sys.executable, "-m", "srl.cli", *args], capture_output=True, text=True)
+
+
+@pytest.mark.slow
+def test_weights_are_kept_at_the_first_evaluation_past_each_multiple(runs):
+    kept = sorted(p.name for p in (runs / "gym/continuous_cartpole/srl/seed1/weights").glob("*.pt"))
+    assert kept == ["frame_000000000.pt", "frame_000000600.pt"]  # evaluations at 0, 300, 600, 900: 900 // 600 = 1
+
+
+@pytest.mark.slow
+def test_probe_writes_the_table_json_and_figure(runs):
+    done = srl("probe", str(runs), "--states", "120")
+    assert done.returncode == 0, done.stderr
+    assert "| dbc | gym/continuous_cartpole | 2 |" in done.stdout  # two seeds in the per-method table
+    rows = json.loads((runs / "probe.json").read_text())
+    assert {(r["method"], r["seed"]) for r in rows} == {("srl", 1), ("dbc", 1), ("dbc", 2)}
+    for row in rows:
+        z = row["latent"]
+        assert -1 <= z["state_alignment"] <= 1 and z["leakage_r2"] is not None and 1 <= z["effective_rank"] <= 8
+        assert row["encoder"]["dims"] > 0 and z["dims"] == 8
+    srl_row = next(r for r in rows if r["method"] == "srl")
+    assert srl_row["latent"]["saturation"] is not None  # SRL's trunk ends in a tanh; DBC's pre-tanh latent does not
+    assert next(r for r in rows if r["method"] == "dbc")["latent"]["saturation"] is None
+    assert json.loads((runs / "gym/continuous_cartpole/srl/seed1/probe.json").read_text())["frame"] == 900
+    assert (runs / "probe.png").is_file()
+    over = srl("probe", str(runs / "gym/continuous_cartpole/srl/seed1"), "--states", "60", "--over-training",
+               "--out", str(runs / "over"))
+    assert over.returncode == 0, over.stderr
+    frames = sorted(r["frame"] for r in json.loads((runs / "over/probe.json").read_text()))
+    assert frames == [0, 600] and (runs / "over/probe_over_training.png").is_file()
+
+
+def test_bad_probe_input_is_one_sentence(runs, tmp_path):
+    for args, says in ((["probe", str(tmp_path)], "holds no run"),
+                       (["probe", str(runs), "--states", "5"], "--states >= 20")):
+        failed = srl(*args)
+        assert failed.returncode == 2 and says in failed.stderr and failed.stderr.count("\n") == 1
+
+
+def test_gym_true_state_is_the_task_state_and_the_distractors_the_extra_dimensions():
+    cfg = load_config(["task=gym/continuous_cartpole", "noise_dims=3"])
+    env = make_env(cfg, 0, evaluation=True)
+    obs, _ = env.reset()
+    obs, *_ = env.step(np.zeros(1, dtype=np.float32))
+    truth = env.true_state()
+    assert np.allclose(obs[:4], truth["state"], atol=1e-6) and np.allclose(obs[4:], truth["distractors"], atol=1e-6)
+    cfg = load_config(["task=gym/sparse_pendulum"])
+    env = make_env(cfg, 0, evaluation=True)
+    obs, _ = env.reset()
+    theta, speed = env.true_state()["state"]
+    assert np.allclose(obs, [np.cos(theta), np.sin(theta), speed], atol=1e-6)
+    assert env.true_state()["distractors"] is None
+
+
+def test_dmc_true_state_is_the_physics_qpos_and_qvel():
+    cfg = load_config(["task=dmc/cartpole_swingup", "obs=states", "noise_dims=2"])
+    env = make_env(cfg, 0, evaluation=True)
+    obs, _ = env.reset()
+    obs, *_ = env.step(np.ones(1, dtype=np.float32))
+    physics = env._env.physics
+    truth = env.true_state()
+    assert np.array_equal(truth["state"], np.concatenate([physics.data.qpos, physics.data.qvel]))
+    assert np.allclose(obs[-5:], truth["distractors"], atol=1e-6)  # cartpole's 5 state numbers, doubled
+    assert np.allclose(obs[[0, 3]], [physics.data.qpos[0], physics.data.qvel[0]], atol=1e-6)  # cart position, speed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", ["metaworld/reach", "adroit/door"])
+def test_robotics_true_state_is_the_suites_state_vector(task):
+    pixels = make_env(load_config([f"task={task}"]), 0, evaluation=True)
+    states = make_env(load_config([f"task={task}", "obs=states", "proprio=false"]), 0, evaluation=True)
+    try:
+        pixels.reset()
+        obs, _ = states.reset()
+        action = np.zeros(states.action_space.shape, dtype=np.float32)
+        pixels.step(action)
+        obs, *_ = states.step(action)
+        assert np.allclose(states.true_state()["state"], obs, atol=1e-6)
+        assert np.allclose(pixels.true_state()["state"], obs, atol=1e-6)  # recorded whatever the observation
+    finally:
+        pixels.close()
+        states.close()
