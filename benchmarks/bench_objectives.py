@@ -34,7 +34,11 @@ STEP = 10_000_002  # past the stddev schedule, and not a perturbation step of Dr
 VARIANTS = {"drqv2": [], "srl": [], "srl after": ["srl.encoder_step=after"],
             "srl before": ["srl.encoder_step=before"], "dbc": [], "dbc summed": ["dbc.encoder_step=summed"],
             "drm": [], "kemertas": [], "kemertas summed": ["kemertas.encoder_step=summed"],
-            "mico": [], "mico perm": ["mico.pairs=permutation"], "simsr": [], "rap": [], "deepmdp": []}
+            "mico": [], "mico perm": ["mico.pairs=permutation"],
+            "mico online": ["mico.target_current=false"], "simsr online": ["simsr.target_model_input=false"],
+            "simsr summed online": ["simsr.encoder_step=summed", "simsr.target_model_input=false"], "simsr": [], "simsr summed": ["simsr.encoder_step=summed"],
+            "rap": [], "rap summed": ["rap.encoder_step=summed"], "deepmdp": [],
+            "deepmdp summed": ["deepmdp.encoder_step=summed"]}
 
 
 def make_batch(batch_size, window, generator):
@@ -89,11 +93,11 @@ def main():
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; batch {args.batch_size}, obs "
           f"{'x'.join(map(str, OBS_SHAPE))} uint8, {args.precision}, best of {args.repeats} interleaved rounds"
           + (f"; overrides: {' '.join(args.overrides)}" if args.overrides else ""))
-    print(f"{'update':<17}{'encoder step':<14}{'best ms':>10}{'median ms':>11}{'/ drqv2':>10}{'target':>9}")
+    print(f"{'update':<21}{'encoder step':<14}{'best ms':>10}{'median ms':>11}{'/ drqv2':>10}{'target':>9}")
     targets = {"srl": "<= 1.15", "drm": "<= 1.1", **dict.fromkeys(("mico", "simsr", "rap", "deepmdp"), "<= 1.25")}
     for name, agent in agents.items():
         step = agent.encoder_step if len(agent.objectives) else "-"
-        print(f"{name:<17}{step:<14}{best[name] * 1e3:>10.1f}{median[name] * 1e3:>11.1f}{best[name] / best['drqv2']:>10.3f}"
+        print(f"{name:<21}{step:<14}{best[name] * 1e3:>10.1f}{median[name] * 1e3:>11.1f}{best[name] / best['drqv2']:>10.3f}"
               f"{targets.get(name, ''):>9}")
 
 

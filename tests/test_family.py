@@ -56,9 +56,9 @@ def test_the_family_defaults_follow_their_codes():
         assert (make(name).window, make(name).window_obs) == (1, 1)
 
 
-@pytest.mark.parametrize("pairing", ["all", "permutation"])
+@pytest.mark.parametrize("pairing", ["all", "permutation", "online"])
 def test_mico_loss_by_hand(pairing):
-    agent = make("mico", [f"mico.pairs={pairing}"])
+    agent = make("mico", ["mico.target_current=false"] if pairing == "online" else [f"mico.pairs={pairing}"])
     objective, data = agent.objectives[0], batch()
     with torch.no_grad():  # a target apart from the online encoder, so that the two sides differ
         for p in objective.target.parameters():
@@ -67,6 +67,8 @@ def test_mico_loss_by_hand(pairing):
     loss, metrics = objective.loss(agent, encode(agent, data), data, 10_000)
     z = numpy(objective.latent(encode(agent, data)))
     z_bar = numpy(objective.target(agent, data.obs, augment=False))  # after the EMA step the loss made
+    if pairing == "online":  # the current states' side is sg of the online latent; the next states keep the target
+        z_bar, pairing = z, "all"
     nxt = numpy(objective.target(agent, data.window_obs[:, 0]))
     r = numpy(data.window_reward[:, 0])
 

@@ -42,6 +42,8 @@ class MICoConfig:
     target_tau: float = key(0.01, "EMA rate of the target encoder on the DrQ-v2 backbone, DrQ-v2's critic_target_tau "
                             "(the SAC backbone's own target encoder moves at sac.encoder_tau)", above=0, most=1)
     encoder_step: str = key("summed", "with the critic's, as MICo adds its loss to the TD loss", choices=ENCODER_STEPS)
+    target_current: bool = key(True, "phi_bar(s_j) of the current states through the target encoder (MICo); false: "
+                               "sg of the online latent, one encoder pass less (the next states keep the target)")
 
 
 class MICoObjective(Objective):
@@ -53,7 +55,7 @@ class MICoObjective(Objective):
         super().__init__()
         mico = cfg.mico
         self.coef, self.beta, self.norm_weight, self.pairs = mico.coef, mico.beta, mico.norm_weight, mico.pairs
-        self.gamma, self.encoder_step = cfg.discount, mico.encoder_step
+        self.gamma, self.encoder_step, self.target_current = cfg.discount, mico.encoder_step, mico.target_current
         self.latent = LatentSpace(mico.latent, repr_dim, cfg.feature_dim)
         self.target = TargetLatent(self.latent, mico.target_tau)
 
@@ -63,7 +65,8 @@ class MICoObjective(Objective):
     def loss(self, agent, encoded, batch, step):
         self.target.step(agent)
         z = self.latent(encoded)
-        z_bar = self.target(agent, batch.obs, augment=False)  # batch.obs is already shifted
+        # batch.obs is already shifted
+        z_bar = self.target(agent, batch.obs, augment=False) if self.target_current else z.detach()
         next_bar = self.target(agent, batch.window_obs[:, 0])
         reward = batch.window_reward[:, 0]
         if self.pairs == "all":

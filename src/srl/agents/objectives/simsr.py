@@ -44,6 +44,8 @@ class SimSRConfig:
                             above=0, most=1)
     encoder_step: str = key("after", "its own encoder step after the critic's (simsr_sac.py update)",
                             choices=ENCODER_STEPS)
+    target_model_input: bool = key(True, "the latent model predicts from the target encoder's latent (simsr_sac.py); "
+                                   "false: from sg of the online one (Luo et al.), one encoder pass less")
 
 
 class SimSRObjective(Objective):
@@ -55,7 +57,7 @@ class SimSRObjective(Objective):
         super().__init__()
         simsr = cfg.simsr
         self.coef, self.model_coef, self.gamma = simsr.coef, simsr.model_coef, cfg.discount
-        self.encoder_step = simsr.encoder_step
+        self.encoder_step, self.target_model_input = simsr.encoder_step, simsr.target_model_input
         self.latent = LatentSpace(simsr.latent, repr_dim, cfg.feature_dim)
         self.target = TargetLatent(self.latent, simsr.target_tau)
         self.model = LatentModel(self.latent.dim, action_dim, simsr.model_hidden_dim, probabilistic=True)
@@ -67,7 +69,8 @@ class SimSRObjective(Objective):
         self.target.step(agent)
         z = F.normalize(self.latent(encoded), dim=-1)
         with torch.no_grad():
-            z_bar = F.normalize(self.target(agent, batch.obs, augment=False), dim=-1)
+            z_bar = F.normalize(self.target(agent, batch.obs, augment=False), dim=-1) if self.target_model_input \
+                else z.detach()
             mu_bar, sigma_bar = (t.float() for t in self.model(z_bar, batch.action))
             predicted = F.normalize(mu_bar + sigma_bar * torch.randn_like(sigma_bar), dim=-1)
             next_z = F.normalize(self.latent.frozen(agent, batch.window_obs[:, 0]), dim=-1)
