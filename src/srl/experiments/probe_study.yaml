@@ -1,0 +1,14 @@
+description: >-
+  What the representations learn, measured by `srl probe`: the behavioural-metric family and the backbone alone on
+  the sparse Gym tasks with N_m = 1, 2, 3, in the setting of the README's Figure 12 at CPU scale (the SAC backbone,
+  8k / 12k steps, batch 128, hidden 256), 3 seeds, seeds first, weights kept every 2k steps: 144 runs, about
+  4 h on 2 cores. Then `srl probe runs/probe_study` and `srl probe runs/probe_study --over-training`.
+axes:
+  seed: [1, 2, 3]
+  setting:
+    cartpole: [task=gym/continuous_cartpole, num_train_frames=8000, "stddev_schedule=linear(1.0,0.1,2666)"]
+    pendulum: [task=gym/sparse_pendulum, num_train_frames=12000, "stddev_schedule=linear(1.0,0.1,4000)"]
+  noise_dims: [1, 2, 3]
+  agent: [drqv2, srl, dbc, kemertas, mico, simsr, rap, deepmdp]
+overrides: [backbone=sac, batch_size=128, hidden_dim=256, keep_weights_every_frames=2000]
+resources: {cpus: 1, gpus: 0, memory_gb: 2}
