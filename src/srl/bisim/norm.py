@@ -6,8 +6,8 @@
     L_ID   = w mean_b ||a - g([phi(s), phi(s')])||_1 / |A|                  inverse-dynamics regulariser
 
 Why the radius: with rewards in [0, 1] the bisimulation metric's diameter is at most c_R / (1 - c_T), so
-embeddings that realise it fit in a ball of half that. Groundwork for the baselines issue: no agent uses
-these yet.
+embeddings that realise it fit in a ball of half that. The Kemertas objective (``agents/objectives/kemertas.py``)
+uses all four, the SAC backbone's normed encoder the projection.
 """
 
 import torch

@@ -27,8 +27,9 @@ from srl.nets.init import weight_init
 LATENTS = ("trunk", "pretanh", "head", "encoder")
 SATURATED = 0.99  # |tanh| above this: the unit passes less than 2% of its gradient
 
-# Left out of torch.compile (a graph break in a compiled update): DrQ's shift stays eager, as the brief of the
-# compiled update has it, and its CPU crop reads the shifts as Python ints, which Dynamo would specialise on.
+# Left out of torch.compile (a graph break in a compiled update): DrQ's shift stays eager, as the compiled update
+# keeps augmentation out of its graph, and its CPU crop reads the shifts as Python ints, which Dynamo would
+# specialise on.
 _shift = torch.compiler.disable(random_shift)
 
 
