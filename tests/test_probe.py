@@ -108,3 +108,17 @@ def test_robotics_true_state_is_the_suites_state_vector(task):
     finally:
         pixels.close()
         states.close()
+
+
+@pytest.mark.slow
+def test_probe_on_pixels_reduces_the_wide_encoder_output(tmp_path):
+    Trainer(load_config(["agent=srl", "task=dmc/cartpole_swingup", "num_train_frames=240", "num_seed_frames=120",
+                         "eval_every_frames=120", "num_eval_episodes=1", "max_episode_frames=60", "batch_size=16",
+                         "replay_buffer_size=1000", "hidden_dim=32", "feature_dim=8", "image_size=64",
+                         f"runs_dir={tmp_path}", "experiment=px"]), quiet=True).run()
+    done = srl("probe", str(tmp_path / "px"), "--states", "40")
+    assert done.returncode == 0, done.stderr
+    assert "reduced by PCA to at most 256 components" in done.stdout
+    row = json.loads((tmp_path / "px" / "probe.json").read_text())[0]
+    assert row["encoder"]["pca"] and row["encoder"]["dims"] == 40  # 40 states leave at most 40 components
+    assert row["latent"]["leakage_r2"] is None and row["latent"]["dims"] == 8

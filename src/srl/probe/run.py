@@ -6,7 +6,7 @@ seeded alike (``PROBE_SEED``), pooled, so that every run of a task is measured o
 values. Each run's encoder output ``h`` and its objective's latent ``z`` (the critic trunk's output for
 DrQ-v2, the encoder's on SAC) are then measured (``srl/probe/metrics.py``), with the critic's value
 ``V(s) = min_k Q_k(s, pi(s))`` for the alignment with value gaps. An ``h`` wider than 4096 (the pixel encoder's
-39200) is first reduced to its 256 principal components on the probe set, which the table says.
+39200) is first reduced to at most 256 principal components on the probe set, which the table says.
 """
 
 import json
@@ -96,12 +96,12 @@ def measure(latent, probe, values, tanh, pairs):
 
 
 def reduce(h):
-    """h itself, or its PCA_DIMS principal components when it is wider than PCA_ABOVE."""
+    """h itself, or its first PCA_DIMS principal components (fewer with fewer states) when wider than PCA_ABOVE."""
     if h.shape[1] <= PCA_ABOVE:
         return h, False
     from sklearn.decomposition import PCA
 
-    return PCA(PCA_DIMS, svd_solver="randomized", random_state=0).fit_transform(h), True
+    return PCA(min(PCA_DIMS, len(h)), svd_solver="randomized", random_state=0).fit_transform(h), True
 
 
 def probe_one(run, probe, pairs, weights=None):
@@ -167,7 +167,7 @@ def table(results):
         rows.append("| " + " | ".join([r.method, r.task, str(r.seed), str(r.frame), *(cell(z[m]) for m in METRICS),
                                        cell(h["task_r2"]), cell(h["leakage_r2"]), cell(h["effective_rank"])]) + " |")
     lines = ["Per run (z: the objective's latent; h: the encoder output"
-             + (", PCA to 256 dimensions" if any(r.figures["encoder"]["pca"] for r in results) else "") + "):", "",
+             + (", reduced by PCA to at most 256 components" if any(r.figures["encoder"]["pca"] for r in results) else "") + "):", "",
              *rows, "", "Per method, mean ± std over seeds:", ""]
     head = ["method", "task", "seeds", *(f"z {m}" for m in METRICS), "h task_r2", "h leakage_r2"]
     lines += ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
