@@ -1,8 +1,8 @@
 """``srl probe``: what each run's representation knows about the simulator's true state.
 
-For each task, a probe set: states visited by every run's own policy (mean actions) on fresh environments
+For each task and observation setting, a probe set: states visited by every run's own policy (mean actions) on fresh environments
 seeded alike (``PROBE_SEED``), pooled, so that every run of a task is measured on the same states (about
-``--states`` in all), each with the simulator's true state and, where there are distractor dimensions, their
+``--states`` in all; runs with other distractor settings get sets of their own), each with the simulator's true state and, where there are distractor dimensions, their
 values. Each run's encoder output ``h`` and its objective's latent ``z`` (the critic trunk's output for
 DrQ-v2, the encoder's on SAC) are then measured (``srl/probe/metrics.py``), with the critic's value
 ``V(s) = min_k Q_k(s, pi(s))`` for the alignment with value gaps. An ``h`` wider than 4096 (the pixel encoder's
@@ -48,8 +48,16 @@ class Probed:
     figures: dict  # {"encoder": {metric: value}, "latent": {metric: value}}
 
 
+def probe_setting(run):
+    """What a probe set is shared by: runs of one task that see the same kind of observation (N_m distractor
+    dimensions change the state's size; a background, the pixels)."""
+    keys = ("obs", "frame_stack", "image_size", "noise_dims", "noise_scale", "noise_kind", "noise_correlation",
+            "background")
+    return (run.task, *(run.config.get(key) for key in keys))
+
+
 def probe_set(runs, count):
-    """The pooled probe set of one task's runs: ceil(count / len(runs)) states from each run's own policy."""
+    """The pooled probe set of one setting's runs: ceil(count / len(runs)) states from each run's own policy."""
     share = max(1, math.ceil(count / len(runs)))
     parts = []
     for run in runs:
@@ -124,8 +132,8 @@ def probe(paths, count=1000, over_training=False):
     if missing:
         raise UserError(f"{missing[0]} has no checkpoint.pt: finish the run (or train with save_checkpoint=true)")
     results = []
-    for task in sorted({run.task for run in runs}):
-        members = [run for run in runs if run.task == task]
+    for setting in sorted({probe_setting(run) for run in runs}, key=str):
+        members = [run for run in runs if probe_setting(run) == setting]
         data = probe_set([run.path for run in members], count)
         pairs = sample_pairs(len(data.obs), PAIRS)
         for run in members:
