@@ -19,7 +19,7 @@ def make_env(cfg, seed, evaluation=False, process=None):
     """Build the environment of ``cfg.task_name`` (``suite/name``) with the config's render settings.
 
     ``evaluation=True`` builds the evaluation env: for the gym suite it is the non-sparse task unless
-    ``cfg.eval_sparse`` (spec 6.4: [KEM] applies ``sparsity`` to the training env only); for dmc pixels its
+    ``cfg.eval_sparse`` (Kemertas et al. apply ``sparsity`` to the training env only); for dmc pixels its
     background is ``cfg.eval_background`` when that is set. ``process``: True
     builds it in a worker process of its own (:class:`ProcessEnv`), False in this one; None takes the suite's
     need (MetaWorld and Adroit always get a process) or ``cfg.env_processes`` when that is set.
