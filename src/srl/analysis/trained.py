@@ -23,6 +23,7 @@ class Trained:
     cfg: object
     agent: object
     env: object
+    frame: object = None  # the frame a kept weights file records (weights/frame_<k>.pt), else None
 
     @property
     def sac(self):
@@ -58,14 +59,15 @@ def load_trained(run_dir, weights=None, env=True):
         made = None
     torch.manual_seed(cfg.seed)
     agent = make_agent(cfg, obs_shape, obs_dtype, action_dim, "cpu", proprio_dim(cfg))
+    state = checkpoint.load(state_path)
     try:
-        agent.load_state_dict(checkpoint.load(state_path)["agent"])
+        agent.load_state_dict(state["agent"])
     except (KeyError, RuntimeError, ValueError) as error:
         if made is not None:
             made.close()
         raise UserError(f"{state_path} does not match the networks of its config.yaml ({type(error).__name__}): "
                         "was the run directory copied together from two runs?") from None
-    return Trained(run_dir, cfg, agent, made)
+    return Trained(run_dir, cfg, agent, made, state.get("frame"))
 
 
 def rollout(trained, steps, render_size=None, env=None, frames=True, true_states=False):

@@ -6,6 +6,11 @@ import torch.nn as nn
 SIGMA_MIN, SIGMA_MAX = 1e-4, 10.0  # DBC's bounds for the probabilistic model's std
 
 
+def reward_head(dim, outputs=1):
+    """DBC's reward decoder (and RAP's, DeepMDP's): Linear(dim, 512) -> LayerNorm -> ReLU -> Linear(512, outputs)."""
+    return nn.Sequential(nn.Linear(dim, 512), nn.LayerNorm(512), nn.ReLU(), nn.Linear(512, outputs))
+
+
 class LatentModel(nn.Module):
     """``forward(z, a) -> (mu, sigma)``; deterministic models return sigma = 0 (then W2 is ||mu_i - mu_j||)."""
 

@@ -118,7 +118,7 @@ def probe_one(run, probe, pairs, weights=None):
     h, reduced = reduce(h)
     figures = {"encoder": measure(h, probe, values, False, pairs), "latent": measure(z, probe, values, tanh, pairs)}
     figures["encoder"]["pca"] = reduced
-    frame = torch.load(weights, map_location="cpu", weights_only=True)["frame"] if weights else run.evals[-1]["frame"]
+    frame = trained.frame if weights else run.evals[-1]["frame"]
     return Probed(run.path, run.method, run.task, run.seed, int(frame), figures)
 
 

@@ -20,15 +20,14 @@ Adam of its own (agent/bisim_agent.py ``update``; ``dbc.encoder_step=after``).
 from dataclasses import dataclass
 
 import torch
-import torch.nn as nn
 import torch.nn.functional as F
 
 from srl.agents.objectives.base import ENCODER_STEPS, Objective
 from srl.agents.objectives.latents import LATENTS, LatentSpace
 from srl.agents.objectives.srl import DISTANCES
 from srl.agents.registry import Method, register
-from srl.bisim.metric import latent_distance, pair_permutation, w2_diagonal_gaussian, w2_per_dimension
-from srl.nets.latent_model import LatentModel
+from srl.bisim.metric import gaussian_nll, latent_distance, pair_permutation, w2_diagonal_gaussian, w2_per_dimension
+from srl.nets.latent_model import LatentModel, reward_head
 from srl.schema import key
 
 MODELS = ("deterministic", "probabilistic")
@@ -66,7 +65,7 @@ class DBCObjective(Objective):
         self.encoder_step = dbc.encoder_step
         dim = self.latent.dim
         self.model = LatentModel(dim, action_dim, dbc.model_hidden_dim, probabilistic=dbc.model == "probabilistic")
-        self.reward_decoder = nn.Sequential(nn.Linear(dim, 512), nn.LayerNorm(512), nn.ReLU(), nn.Linear(512, 1))
+        self.reward_decoder = reward_head(dim)
 
     def loss(self, agent, encoded, batch, step):
         z = self.embed(encoded)
@@ -85,7 +84,7 @@ class DBCObjective(Objective):
         next_z = self.next_latent(agent, batch.window_obs[:rows, 0])
         mu, sigma = mu[:rows], sigma[:rows]
         if self.model.probabilistic:
-            loss = (0.5 * ((mu - next_z) / sigma).pow(2) + sigma.log()).mean()
+            loss = gaussian_nll(mu, sigma, next_z)
         else:
             loss = 0.5 * (mu - next_z).pow(2).mean()
         return loss, (mu - next_z).detach().pow(2).sum(-1).mean()

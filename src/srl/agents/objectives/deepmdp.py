@@ -19,10 +19,9 @@ import torch.nn.functional as F
 
 from srl.agents.objectives.base import ENCODER_STEPS, Objective
 from srl.agents.objectives.latents import LATENTS, LatentSpace
-from srl.agents.objectives.rap import reward_head
 from srl.agents.registry import Method, register
 from srl.bisim.metric import gaussian_nll
-from srl.nets.latent_model import LatentModel
+from srl.nets.latent_model import LatentModel, reward_head
 from srl.schema import key
 
 MODELS = ("deterministic", "probabilistic")

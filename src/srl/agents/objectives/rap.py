@@ -25,22 +25,16 @@ the backbone's so that every method shares it.
 from dataclasses import dataclass
 
 import torch
-import torch.nn as nn
 import torch.nn.functional as F
 
 from srl.agents.objectives.base import ENCODER_STEPS, Objective
 from srl.agents.objectives.latents import LATENTS, LatentSpace
 from srl.agents.registry import Method, register
 from srl.bisim.metric import gaussian_nll, mico_distance, pair_permutation, w2_per_dimension
-from srl.nets.latent_model import LatentModel
+from srl.nets.latent_model import LatentModel, reward_head
 from srl.schema import key
 
 REWARD_SIGMA_MIN, REWARD_SIGMA_MAX = 1e-4, 1.0  # the state reward model's std (rap.py StateRewardDecoder)
-
-
-def reward_head(dim, outputs):
-    """DBC's and RAP's reward decoders: Linear(dim, 512) -> LayerNorm -> ReLU -> Linear(512, outputs)."""
-    return nn.Sequential(nn.Linear(dim, 512), nn.LayerNorm(512), nn.ReLU(), nn.Linear(512, outputs))
 
 
 @dataclass
