@@ -51,7 +51,8 @@ def register(method):
 
 
 def methods():
-    """Every registered method by name, the backbone alone (``drqv2``) first."""
+    """Every registered method by name: the backbone alone (``drqv2``) first, then by name, whatever order the
+    modules happened to be imported in (the generated keys reference must not depend on it)."""
     global _discovered
     if not _discovered:
         _discovered = True
@@ -59,7 +60,7 @@ def methods():
             package = importlib.import_module(package_name)
             for module in pkgutil.iter_modules(package.__path__):
                 importlib.import_module(f"{package_name}.{module.name}")
-    return dict(_METHODS)
+    return {name: _METHODS[name] for name in sorted(_METHODS, key=lambda name: (name != "drqv2", name))}
 
 
 def method(name):
