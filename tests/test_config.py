@@ -89,9 +89,22 @@ def test_cli_prints_one_sentence_and_creates_nothing(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
-def test_the_quickstart_composes():
+def test_the_quickstart_trains_srl_and_its_grid_runs_the_same_setting():
+    from omegaconf import OmegaConf
+
     from srl.cli import QUICKSTART
+    from srl.sweep.grid import load_grid
 
     cfg = load_config(QUICKSTART)
-    assert (cfg.task_name, cfg.obs, cfg.hidden_dim, cfg.experiment) == ("dmc/cartpole_swingup", "states", 256,
-                                                                      "quickstart")
+    assert (cfg.agent.name, cfg.task_name, cfg.obs, cfg.hidden_dim, cfg.experiment) == (
+        "srl", "dmc/cartpole_swingup", "states", 256, "quickstart")
+    runs = {(run.cfg.agent.name, run.cfg.seed): run for run in load_grid("quickstart").runs}
+    assert set(runs) == {(agent, seed) for agent in ("drqv2", "srl") for seed in (1, 2, 3)}
+    # The grid's SRL seed 1 is the run `srl train` makes, in the same directory; DrQ-v2 differs in its agent only.
+    grid_srl = OmegaConf.to_container(runs["srl", 1].cfg)
+    assert grid_srl == OmegaConf.to_container(cfg)
+    from srl.train.rundir import run_directory
+
+    assert runs["srl", 1].run_dir == run_directory(cfg)
+    drqv2 = OmegaConf.to_container(runs["drqv2", 1].cfg)
+    assert {k for k in drqv2 if drqv2[k] != grid_srl.get(k)} <= {"agent", "srl"}

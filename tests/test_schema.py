@@ -76,9 +76,9 @@ def test_each_section_is_its_methods_and_each_method_composes_by_name():
     assert set(cfg) >= {"srl", "dbc", "kemertas", "drm", "sac"}
 
 
-# The README's worked example, as a user would write it in src/srl/agents/objectives/<name>.py.
+# The worked example of docs/adding-a-method.md, as a user would write it in src/srl/agents/objectives/<name>.py.
 def readme_example():
-    text = (ROOT / "README.md").read_text()
+    text = (ROOT / "docs" / "adding-a-method.md").read_text()
     block = text.split("<!-- worked example -->", 1)[1].split("```python", 1)[1].split("```", 1)[0]
     return textwrap.dedent(block)
 
@@ -86,7 +86,7 @@ def readme_example():
 @pytest.fixture
 def example_method():
     module = types.ModuleType("srl_readme_example")
-    exec(compile(readme_example(), "README.md (worked example)", "exec"), module.__dict__)
+    exec(compile(readme_example(), "docs/adding-a-method.md (worked example)", "exec"), module.__dict__)
     sys.modules[module.__name__] = module
     try:
         yield module

@@ -6,10 +6,11 @@ import sys
 
 from srl.errors import NonFiniteLoss, UserError
 
-# `srl train` with no arguments: DrQ-v2 from states on cartpole swing-up, small enough to watch learn on a
-# laptop CPU (about 6 minutes on 2 cores, eval return ~850). Any argument brings back the paper's defaults.
-QUICKSTART = ["experiment=quickstart", "task=dmc/cartpole_swingup", "obs=states", "frame_stack=1",
-              "hidden_dim=256", "num_train_frames=100000", "eval_every_frames=10000", "num_eval_episodes=5",
+# `srl train` with no arguments: SRL, the paper's method, from states on cartpole swing-up: small enough to
+# watch learn on a laptop CPU (about 7 minutes on 2 cores). Any argument brings back the paper's defaults.
+# The `quickstart` grid runs this setting for SRL and DrQ-v2 over three seeds (a test keeps the two in step).
+QUICKSTART = ["experiment=quickstart", "agent=srl", "task=dmc/cartpole_swingup", "obs=states", "frame_stack=1",
+              "hidden_dim=256", "num_train_frames=60000", "eval_every_frames=10000", "num_eval_episodes=5",
               "stddev_schedule=linear(1.0,0.1,25000)"]
 
 

@@ -1,6 +1,6 @@
 """Bisimulation math on batches of latents, with no agent code: pairs, distances, W2, the weak target.
 
-Symbols follow the SRL appendix and ``spec/algorithms.md`` section 8: ``z`` latent states, ``P_psi`` the
+Symbols follow the SRL appendix and docs/methods/srl.md: ``z`` latent states, ``P_psi`` the
 latent model, ``f_theta`` the noise network, ``mu_c`` the margin's mean, ``gamma`` the discount, ``T`` the
 number of unrolled steps of the weak operator.
 """
@@ -15,7 +15,7 @@ TARGET_MODES = ("unrolled", "consecutive", "mean_margin")
 
 
 def pair_permutation(batch_size, device=None, generator=None):
-    """Pairs (i, perm[i]) from one uniformly random permutation of the batch (DBC, KEM, SRL's Rearrange)."""
+    """Pairs (i, perm[i]) from one uniformly random permutation of the batch (DBC, Kemertas et al., SRL's Rearrange)."""
     return torch.randperm(batch_size, device=device, generator=generator)
 
 
@@ -66,7 +66,7 @@ def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=
     between the step-k predictions of the two members (||z_i^k - z_j^k||_2 for a deterministic model) and a
     fresh xi_k ~ N(0, 1) for every step:
 
-    * ``unrolled`` (default, spec 8.2): sum_{k<T} gamma^k eps_k + gamma^T W_T,
+    * ``unrolled`` (default, docs/decisions.md#d1): sum_{k<T} gamma^k eps_k + gamma^T W_T,
       eps_k = mu_c + xi_k f_theta(z_i^k, z_j^k): the weak operator F_W applied T times;
     * ``consecutive`` (alternative B): eps_0 + sum_{k=1}^{T} gamma^k W_k;
     * ``mean_margin`` (alternative C): as ``unrolled`` with eps_k = mu_c for k >= 1.

@@ -1,4 +1,4 @@
-"""Kemertas & Aumentado-Armstrong (2021)'s additions to DBC (spec/algorithms.md 5.1, 5.3, 5.4).
+"""Kemertas & Aumentado-Armstrong (2021)'s additions to DBC (docs/methods/kemertas.md).
 
     M      = c_R / (2 (1 - c_T))                      radius of the ball every embedding can live in
     phi   <- phi / max(1, ||phi||_2 / M)               radial projection (embeddings and predicted means)

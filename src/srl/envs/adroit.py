@@ -1,18 +1,18 @@
 """Adroit hand tasks (gymnasium-robotics 1.4.2) from pixels or states, behind DMCEnv's interface.
 
 ``AdroitEnv("pen" | "hammer" | "door" | "relocate", seed)`` wraps ``AdroitHand<Task>[Sparse]-v1`` the way
-DrM's Adroit pipeline (spec/algorithms.md 6.3) wraps mj_envs, with these choices:
+DrM's Adroit pipeline (docs/suites.md) wraps mj_envs, with these choices:
 
 * **Pixels**: one uint8 (3, H, W) frame from ``vil_camera`` (the whole table from the front and above; it
   exists in all four XMLs, unlike DrM's ``top``/``cam1..3``). gymnasium's offscreen viewer already flips
   MuJoCo's bottom-up read-out, so the frame is upright as returned and is not flipped again.
   ``obs="states"`` gives the env's own state vector (pen 45, hammer 46, door 39, relocate 39) as float32.
-* **Proprioception** (ambiguity 20): ``proprioception()`` and ``info["proprio"]`` are the 24 hand joint
+* **Proprioception** (docs/decisions.md#d21): ``proprioception()`` and ``info["proprio"]`` are the 24 hand joint
   positions, wrist WRJ1, WRJ0 and the 22 finger joints FFJ3..THJ0, which is what DrM's ``observation_sensor``
   slices out of qpos. In 1.4.2 they sit at qpos[0:24] (pen), [2:26] (hammer, after the arm's ARRx, ARRy),
   [4:28] (door, after ARTz, ARRx..z) and [6:30] (relocate, after ARTx..z, ARRx..z): DrM's ``qpos[:-6]``,
   ``[2:-7]``, ``[4:-2]``, ``[6:-6]``. The slice is found by joint name and checked against DrM's at start-up.
-* **Episode length** (ambiguity 19): the registered horizon, ``max_episode_steps=200`` env steps for all
+* **Episode length** (docs/decisions.md#d20): the registered horizon, ``max_episode_steps=200`` env steps for all
   four tasks in gymnasium-robotics 1.4.2 (mj_envs registered pen-v0 with 100 and the others with 200; the
   SRL table says pen 200 / hammer 100). We keep the registered horizons: one frame is one env step (itself
   5 MuJoCo steps of 2 ms), so 100 agent steps at action repeat 2; ``max_episode_frames`` can only shorten it
@@ -22,7 +22,7 @@ DrM's Adroit pipeline (spec/algorithms.md 6.3) wraps mj_envs, with these choices
   the episode. Actions are float32 in [-1, 1]; the env maps them onto the actuator ranges.
 * **Rewards** (``reward=``):
 
-  - ``"dense"``: DrM's reward (ambiguity 21: its wrappers as they are): mj_envs' dense reward with its
+  - ``"dense"``: DrM's reward (docs/decisions.md#d22: its wrappers as they are): mj_envs' dense reward with its
     bonuses, summed over the repeat and rescaled by :data:`DRM_REWARD_SCALE` (1/50 pen, 1/100 hammer, 1/20
     door, 1/30 relocate; Table 4's pen ~79 and hammer ~171 are on that scale). Pen is 1.4.2's own. Hammer,
     door and relocate are recomputed here from the env's data after each sub-step, because their 1.4.2
@@ -44,7 +44,7 @@ DrM's Adroit pipeline (spec/algorithms.md 6.3) wraps mj_envs, with these choices
   are set on the model before the first render, with the offscreen buffer shrunk from 3024x1680 to
   max(image_size, 256) square; together they render about 4x faster. Each render first makes this env's
   EGL context current, because gymnasium only does so when it creates the context and two Adroit envs in
-  one process would otherwise draw into each other's (spec/envs.md 5.1). dm_control envs in the same
+  one process would otherwise draw into each other's (srl/envs/process.py). dm_control envs in the same
   process are not covered by that: use ProcessEnv to mix them.
 * **Resume**: ``get_rng_state`` is the state of the env's generator (initial nail height, door position,
   pen target, ball and target positions are all drawn from it at reset) and of ``action_space``'s, as

@@ -1,4 +1,4 @@
-"""Kemertas & Aumentado-Armstrong (2021)'s sparse Gym tasks (spec/algorithms.md 6.4), behind DMCEnv's interface.
+"""Kemertas & Aumentado-Armstrong (2021)'s sparse Gym tasks (docs/suites.md), behind DMCEnv's interface.
 
 Two ``gymnasium.Env`` tasks, float64 inside, with a ``sparsity`` factor ``s`` (1.0 is the default task):
 
@@ -26,11 +26,11 @@ from gymnasium.wrappers import TimeLimit
 from srl.envs.distractors import DistractorNoise
 from srl.errors import UserError
 
-MAX_EPISODE_STEPS = 200  # both tasks are registered with max_episode_steps=200 in [KEM] gym_utils/__init__.py
+MAX_EPISODE_STEPS = 200  # both tasks are registered with max_episode_steps=200 in their gym_utils/__init__.py
 
 
 class ContinuousCartpole(gym.Env):
-    """Cart-pole with a continuous force (Ian Danforth's port of Sutton's pole.c, as [KEM] ships it).
+    """Cart-pole with a continuous force (Ian Danforth's port of Sutton's pole.c, as their code ships it).
 
     State ``[x, x_dot, theta, theta_dot]``, reset ``U(-0.05, 0.05)^4``. Action ``a`` in [-1, 1], force ``F = 30 a``.
     With g = 9.8, m_c = 1.0, m_p = 0.1, l = 0.5 (half the pole), dt = 0.02, one explicit Euler step is::
@@ -67,7 +67,7 @@ class ContinuousCartpole(gym.Env):
         return self.state.copy(), {}
 
     def step(self, action):
-        # [KEM] asserts a in [-1, 1]; clipping instead keeps a rounding error in a caller's scaling from crashing.
+        # Their code asserts a in [-1, 1]; clipping instead keeps a rounding error in a caller's scaling from crashing.
         force = self.force_mag * float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
         x, x_dot, theta, theta_dot = (float(v) for v in self.state)
         total_mass = self.masscart + self.masspole
@@ -85,7 +85,7 @@ class ContinuousCartpole(gym.Env):
         if self._terminated:
             reward = 0.0
         elif terminated:
-            reward = 1.0  # gym's "pole just fell" step, kept by [KEM] even when the reward is sparse
+            reward = 1.0  # gym's "pole just fell" step, kept by their code even (docs/decisions.md#d31) when the reward is sparse
         else:
             reward = float(abs(x) <= self.x_threshold_reward and abs(theta) <= self.theta_threshold_reward)
         self._terminated = self._terminated or terminated
@@ -98,7 +98,7 @@ def angle_normalize(theta):
 
 
 class SparsePendulum(gym.Env):
-    """Gym's Pendulum-v0 with a binary reward ([KEM] gym_utils/sparse_pendulum.py); never terminates.
+    """Gym's Pendulum-v0 with a binary reward (their gym_utils/sparse_pendulum.py); never terminates.
 
     State ``(theta, theta_dot)``, reset ``theta ~ U(-pi, pi)``, ``theta_dot ~ U(-1, 1)``; observation
     ``[cos theta, sin theta, theta_dot]``. Torque ``u`` clipped to [-2, 2]. With g = 10, m = 1, l = 1, dt = 0.05::

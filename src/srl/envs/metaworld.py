@@ -22,7 +22,7 @@ of them (:data:`TASKS`). What this module does, and why:
   (the discount is always 1 here). ``info["success"]`` is 1.0 if any sub-step succeeded (DrM's
   ``min(sum success, 1)``); success can flip back to 0 later in an episode.
 * **Rewards.** ``reward="dense"`` is MetaWorld's v2 shaped reward, what DrM trains on and what Table 4's
-  returns of ~4000 per 500 frames imply (spec ambiguity 21). ``reward="sparse"`` is the success flag of each
+  returns of ~4000 per 500 frames imply (docs/decisions.md#d22). ``reward="sparse"`` is the success flag of each
   sub-step (0 or 1), summed over the repeat like the dense one.
 * **Pixels** are uint8 ``(3, H, W)`` from ``camera`` (default ``corner2``, DrM's view; ``corner4`` is
   corner2's orientation moved close to the table, DrM's ``cam_pos[2] = (0.75, 0.075, 0.7)``). The corner
@@ -31,13 +31,13 @@ of them (:data:`TASKS`). What this module does, and why:
   flip, not a 180-degree turn, so the picture is upright but *mirrored* left-right. It is kept because it
   is exactly the frame DrM and other mujoco-py-era MetaWorld code saw (mujoco-py returned OpenGL's
   bottom-up rows unflipped), so pixels match the published setups.
-* **Fast rendering** (spec envs.md 5): ``fast_render`` sets the shadow map to 256 (from 4096) and the
+* **Fast rendering** (docs/speed.md): ``fast_render`` sets the shadow map to 256 (from 4096) and the
   offscreen buffer to the image size; ``msaa=False`` turns multisampling off. Both go into the model
   before the first render, because the GL context and its buffers are built lazily on that render.
   Use the same settings for training and evaluation.
 * **One GL context per env, made current before every render.** gymnasium's renderer makes its EGL
   context current only when it creates it, so with two envs in a process (train and eval) the first one
-  would draw into the second one's context (spec envs.md 5.1). dm_control envs in the same process are
+  would draw into the second one's context (srl/envs/process.py). dm_control envs in the same process are
   not protected by this; run those in their own process.
 * **Resume.** :meth:`get_rng_state` returns the bit-generator states of the env's ``np_random`` (which
   picks the task on each reset) and of its action, observation and goal spaces, as plain dicts of ints
@@ -62,11 +62,11 @@ import mujoco  # noqa: E402
 from gymnasium.envs.mujoco.mujoco_rendering import OffScreenViewer  # noqa: E402
 from metaworld.wrappers import get_env_rng_checkpoint, set_env_rng  # noqa: E402
 
-# SRL's Table 4 MetaWorld tasks (spec/algorithms.md 6.2).
+# SRL's Table 4 MetaWorld tasks (docs/suites.md).
 TASKS = ("pick-place", "coffee-push", "stick-pull", "box-close", "coffee-pull", "soccer")
 
 GOALS = ("fresh", "mt1")  # DrM's fresh positions on every reset, or MT1's pool of 50
-_FAST_SHADOW_SIZE = 256  # spec envs.md 2: 4096 -> 256 is close to lossless at 84 px (mean diff 0.2/255)
+_FAST_SHADOW_SIZE = 256  # measured: 4096 -> 256 is close to lossless at 84 px (mean diff 0.2/255)
 
 
 def _v3_name(name):

@@ -2,7 +2,7 @@
 
 gymnasium's MuJoCo renderer makes its EGL context current only when it creates it, so MetaWorld and
 Adroit environments sharing a process draw into whichever context was made current last, and mixing them
-with dm_control corrupts both (spec/envs.md section 5: a mean pixel error of 80/255). One rendering
+with dm_control corrupts both (measured: a mean pixel error of 80/255). One rendering
 environment per process removes the problem for every combination of suites, whatever each library does
 with its contexts. The child is a fresh interpreter (a forked one would inherit the parent's GL state and
 torch threads; multiprocessing's ``spawn`` would re-run the user's main script), and every call is one

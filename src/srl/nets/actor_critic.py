@@ -1,7 +1,7 @@
 """DrQ-v2's actor and double-Q critic, each with its own trunk Linear -> LayerNorm -> tanh.
 
 With ``proprio_dim`` > 0 each also fuses a proprioceptive vector q into its trunk feature the way DrM's
-Adroit agent does (spec/algorithms.md 4.6): f = Fusion(trunk(h) + StateEncoder(q)), both two-layer MLPs
+Adroit agent does (drm_adroit.py; docs/decisions.md#d21): f = Fusion(trunk(h) + StateEncoder(q)), both two-layer MLPs
 of width ``hidden_dim`` with no LayerNorm or tanh after the fusion. The critic keeps trunk(h) apart from
 the fused f, so a representation objective shapes the image representation and not the hand state.
 """
@@ -38,7 +38,7 @@ def mlp(in_dim, hidden_dim, out_dim):
 
 
 def mlp_dropout_layernorm(in_dim, hidden_dim, out_dim, dropout=0.01):
-    """DrM's MetaWorld Q head (spec 4.6): Dropout(0.01) and LayerNorm after each hidden Linear."""
+    """DrM's MetaWorld Q head (drm_mw.py): Dropout(0.01) and LayerNorm after each hidden Linear."""
     return nn.Sequential(nn.Linear(in_dim, hidden_dim), nn.Dropout(dropout), nn.LayerNorm(hidden_dim),
                          nn.ReLU(inplace=True), nn.Linear(hidden_dim, hidden_dim), nn.Dropout(dropout),
                          nn.LayerNorm(hidden_dim), nn.ReLU(inplace=True), nn.Linear(hidden_dim, out_dim))

@@ -1,6 +1,6 @@
 """The noise network f_theta(z_i, z_j) >= 0 of SRL's trainable Gaussian margin eps = mu_c + xi f_theta.
 
-The architecture is not given in the paper (spec 8.2 proposes it): an MLP on the symmetric pair encoding
+The architecture is not given in the paper (docs/decisions.md#d3): an MLP on the symmetric pair encoding
 [|z_i - z_j|, z_i * z_j], so f_theta(z_i, z_j) = f_theta(z_j, z_i) exactly, as a metric term must be, with a
 softplus output plus a small floor.
 """

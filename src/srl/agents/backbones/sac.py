@@ -1,4 +1,4 @@
-"""The SAC backbone (Haarnoja et al. 2018) as DBC and Kemertas et al. train it (spec/algorithms.md 5.5, 7.3),
+"""The SAC backbone (Haarnoja et al. 2018) as DBC and Kemertas et al. train it (docs/methods/sac.md),
 so that any objective (srl, dbc, kemertas) can run "inside their framework" (the SRL paper's Fig. 12).
 
 Per update, on a batch (s_t, a_t, R_t, Gamma_t, s_{t+n}) with no augmentation:

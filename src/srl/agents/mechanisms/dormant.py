@@ -1,4 +1,4 @@
-"""DrM's dormant-ratio machinery (Xu et al. 2024; spec/algorithms.md 4.2-4.5), as plain functions and one
+"""DrM's dormant-ratio machinery (Xu et al. 2024; docs/methods/drm.md), as plain functions and one
 hook-based monitor, so that the DrM mechanism of the backbone can be written next to its equations.
 
     m_i^l   = mean_batch |y_i^l|             y^l: the output of Linear layer l (pre-activation, pre-LayerNorm)

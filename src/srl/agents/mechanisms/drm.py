@@ -1,4 +1,4 @@
-"""DrM (Xu et al. 2024) as a mechanism of the DrQ-v2 backbone (spec/algorithms.md 4): the actor's dormant
+"""DrM (Xu et al. 2024) as a mechanism of the DrQ-v2 backbone (docs/methods/drm.md): the actor's dormant
 ratio beta steers exploration, exploitation and periodic resets.
 
     beta        = pooled fraction of dormant units of the actor's Linear layers, on this update's batch
@@ -13,7 +13,7 @@ ratio beta steers exploration, exploitation and periodic resets.
 
 beta is read from the forward pass of the actor that the actor update makes anyway (hooks, no extra pass);
 that forward is moved before the critic step, which does not change it (the critic step leaves the actor
-alone). Not reproduced from the published code (spec 4.4 and 4.5): the broken ``max`` std type, and the
+alone). Not reproduced from the published code (docs/decisions.md#d35): the broken ``max`` std type, and the
 online Q values left attached in L_V (they are detached here; the gradient they carried was thrown away).
 MetaWorld's and Adroit's differences are configuration (their task presets' ``drm:`` sections).
 """

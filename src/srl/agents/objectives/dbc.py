@@ -1,4 +1,4 @@
-"""DBC (Zhang et al. 2021), its bisimulation objective on the DrQ-v2 backbone (spec 2.2; ambiguity 27).
+"""DBC (Zhang et al. 2021), its bisimulation objective on the DrQ-v2 backbone (docs/methods/dbc.md; docs/decisions.md#d32).
 
 Per update, with pairs (i, j = perm[i]), immediate rewards r (not the n-step return) and z with gradient:
 

@@ -1,4 +1,4 @@
-"""Kemertas & Aumentado-Armstrong (2021): DBC's objective, generalised and constrained (spec/algorithms.md 5).
+"""Kemertas & Aumentado-Armstrong (2021): DBC's objective, generalised and constrained (docs/methods/kemertas.md).
 
 On top of DBC's losses (srl/agents/objectives/dbc.py), with M = c_R / (2 (1 - c_T)) and proj(x) = x / max(1, ||x|| / M):
 
@@ -20,7 +20,7 @@ refused rather than left a silent no-op. Like DBC, their encoder steps a second 
 (lr 1e-4, weight decay 1e-5) as a parameter group of the objectives' optimiser.
 Not reproduced: the projection of the probabilistic model's samples (only its mean is projected), their
 psi-encoder and annealing variants of the intrinsic reward (off in their runs), and the broken
-``normalize_by_mu_bd`` path of their train.py (spec 5.6).
+``normalize_by_mu_bd`` path of their train.py (docs/decisions.md#d36).
 """
 
 from dataclasses import dataclass
@@ -94,7 +94,7 @@ class KemertasObjective(DBCObjective):
         self.inverse = InverseDynamics(self.latent.dim, action_dim) if self.id_weight > 0 else None
 
     def param_groups(self, lr):
-        """Their inverse-dynamics model has its own Adam setting (lr 1e-4, weight decay 1e-5, spec 5.4)."""
+        """Their inverse-dynamics model has its own Adam setting (lr 1e-4, weight decay 1e-5, their agent/bisim_agent.py)."""
         if self.inverse is None:
             return super().param_groups(lr)
         inverse = set(self.inverse.parameters())

@@ -1,4 +1,4 @@
-"""Which representation a bisimulation objective shapes (spec/algorithms.md 8.3, ambiguity 8).
+"""Which representation a bisimulation objective shapes (docs/decisions.md#d8).
 
 * ``trunk`` (SRL's default): z = trunk_Q(E(s)), the critic's 50-d Linear -> LayerNorm -> tanh; the objective's
   gradient reaches encoder and critic trunk.

@@ -10,7 +10,7 @@ Per update, on the critic's augmented batch, with pairs (i, j = perm[i]) and zba
 zhat^0 = zbar, zhat^{k+1} = P_psi(zhat^k, a_{t+k}) with the replay actions. L_SRL trains the encoder, the
 latent's trunk and (eps_mode=joint) f_theta; L_psi trains only the latent model. The reward enters SRL only
 through the critic. In joint mode E[L_SRL] = (d - mu_c - gamma W)^2 + f_theta^2 for T = 1, so the loss drives
-f_theta towards zero (spec 8.3, ambiguity 5): the ``f_theta`` column of train.csv shows how fast.
+f_theta towards zero (docs/decisions.md#d5): the ``f_theta`` column of train.csv shows how fast.
 """
 
 from dataclasses import dataclass

@@ -5,5 +5,5 @@ defaults:
 task_name: dmc/humanoid_run
 lr: 8e-5
 feature_dim: 100
-drm:  # DrM's per-task perturbation bound (spec 7.2); read by agent=drm only
+drm:  # DrM's per-task perturbation bound (DrM's cfgs); read by agent=drm only
   max_perturb_factor: 0.6
