@@ -106,6 +106,12 @@ def validate(cfg):
     if cfg.compile and cfg.backbone.name == "sac":
         raise UserError("compile=true compiles the DrQ-v2 backbone's update and the SAC backbone's runs eagerly: "
                         "pass compile=false with backbone=sac")
+    if cfg.use_wandb:
+        try:
+            import wandb  # noqa: F401  (only here: a run without it does not pay for the import)
+        except ImportError:
+            raise UserError('use_wandb=true needs Weights & Biases, which is not installed: pip install -e ".[wandb]" '
+                            "or drop use_wandb") from None
     _validate_gym(cfg)
     _validate_distractors(cfg)
     _validate_robotics(cfg)

@@ -111,6 +111,9 @@ class RunConfig:
     # --- outputs ---
     save_video: bool = key(False, "a GIF of the first evaluation episode")
     use_tb: bool = key(True, "TensorBoard events")
+    use_wandb: bool = key(False, "Weights & Biases: the TensorBoard curves and the config (the wandb extra; "
+                          "docs/wandb.md)")
+    wandb_project: str = key("srl", "use_wandb: the Weights & Biases project")
     save_checkpoint: bool = key(True, "keep checkpoint.pt (resumable runs)")
     checkpoint_every_frames: int = key(100_000, "frames between checkpoints", least=1)
     keep_weights_every_frames: int = key(0, "keep the agent's weights at the first evaluation past every multiple "

@@ -1,12 +1,14 @@
-"""CSV logs (always) and TensorBoard (``use_tb``), with frames on the x-axis.
+"""CSV logs (always), TensorBoard (``use_tb``) and Weights & Biases (``use_wandb``), with frames on the x-axis.
 
 A CSV file gains columns when a new key appears (the file is rewritten with the wider header), so rows
 logged before the first update and after it share one file. On resume the files are cut back to the rows
-the checkpoint had seen, and TensorBoard purges events past the resumed frame.
+the checkpoint had seen, and TensorBoard purges events past the resumed frame; wandb cannot, so it keeps them
+and gets those frames again.
 """
 
 import csv
 import os
+import secrets
 from pathlib import Path
 
 FIRST_COLUMNS = ("frame", "step", "update", "episode", "episode_reward", "episode_length")
@@ -59,7 +61,9 @@ def _format(value):
 
 
 class Logger:
-    def __init__(self, run_dir, use_tb, resume_frame=None):
+    """``wandb``: None, or the keyword arguments of ``wandb.init`` that the run decides (project, group, config)."""
+
+    def __init__(self, run_dir, use_tb, resume_frame=None, wandb=None):
         self.train = CsvLog(Path(run_dir) / "train.csv")
         self.eval = CsvLog(Path(run_dir) / "eval.csv")
         self._tb = None
@@ -67,16 +71,22 @@ class Logger:
             from torch.utils.tensorboard import SummaryWriter
 
             self._tb = SummaryWriter(str(Path(run_dir) / "tb"), purge_step=resume_frame)
+        self._wandb = open_wandb(run_dir, **wandb) if wandb is not None else None
 
     def log(self, kind, row):
         getattr(self, kind).write(row)
+        scalars = {}
+        for key, value in row.items():
+            if hasattr(value, "item"):
+                value = value.item()
+            # bool is an int too, but not a curve; the CSV's rounding is for the CSV only.
+            if key != "frame" and isinstance(value, (int, float)) and not isinstance(value, bool):
+                scalars[f"{kind}/{key}"] = value
         if self._tb is not None:
-            for key, value in row.items():
-                if hasattr(value, "item"):
-                    value = value.item()
-                # bool is an int too, but not a curve; the CSV's rounding is for the CSV only.
-                if key != "frame" and isinstance(value, (int, float)) and not isinstance(value, bool):
-                    self._tb.add_scalar(f"{kind}/{key}", value, row["frame"])
+            for key, value in scalars.items():
+                self._tb.add_scalar(key, value, row["frame"])
+        if self._wandb is not None:
+            self._wandb.log({**scalars, "frame": row["frame"]})
 
     def state(self):
         return {"train_rows": len(self.train), "eval_rows": len(self.eval)}
@@ -88,3 +98,23 @@ class Logger:
     def close(self):
         if self._tb is not None:
             self._tb.close()
+        if self._wandb is not None:
+            self._wandb.finish()
+
+
+def open_wandb(run_dir, project, group, config):
+    """One wandb run per run directory, its files in ``<run_dir>/wandb``: the id is drawn once and kept there,
+    so that a resumed run goes on in the same wandb run and a directory made anew starts another."""
+    import wandb
+
+    id_path = Path(run_dir) / "wandb" / "run_id"
+    if not id_path.exists():
+        id_path.parent.mkdir(parents=True, exist_ok=True)
+        id_path.write_text(secrets.token_hex(8) + "\n")
+    run = wandb.init(project=project, group=group, name=Path(run_dir).name, config=config, dir=run_dir,
+                     id=id_path.read_text().strip(), resume="allow")
+    # Frames, not wandb's own step, are the x-axis: that step only increases, and a resumed run logs from its
+    # checkpoint's frame again.
+    run.define_metric("frame")
+    run.define_metric("*", step_metric="frame")
+    return run

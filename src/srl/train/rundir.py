@@ -11,9 +11,10 @@ from srl.keys import schema
 from srl.errors import UserError
 
 # Keys that may change between a run and its resumption without making it another run.
-RESUMABLE_KEYS = {"num_train_frames", "keep_weights_every_frames", "device", "replay_device", "save_video", "use_tb", "save_checkpoint",
-                  "checkpoint_every_frames", "runs_dir", "num_eval_episodes", "eval_every_frames",
-                  "compile", "cuda_graphs", "capturable", "device_pipeline", "env_processes"}
+RESUMABLE_KEYS = {"num_train_frames", "keep_weights_every_frames", "device", "replay_device", "save_video", "use_tb",
+                  "use_wandb", "wandb_project", "save_checkpoint", "checkpoint_every_frames", "runs_dir",
+                  "num_eval_episodes", "eval_every_frames", "compile", "cuda_graphs", "capturable", "device_pipeline",
+                  "env_processes"}
 # Keys added after runs were made with the behaviour they now switch: a run whose config lacks one had this
 # value, not today's default (relaunching it with today's default is another run, and is refused as one).
 ABSENT_MEANS = {"metaworld_goals": "mt1",

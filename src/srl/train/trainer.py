@@ -138,8 +138,12 @@ class Trainer:
             "fast_render": cfg.fast_render, "msaa": cfg.msaa, "gl": os.environ.get("MUJOCO_GL", "unset")},
             "resumed_from_frame": self.frame if state is not None else None, "num_envs": cfg.num_envs,
             "device_pipeline": self.buffer.sync_free})
+        wandb = None
+        if cfg.use_wandb:  # grouped by all but the seed: <experiment>/<task>/<agent>
+            wandb = {"project": cfg.wandb_project, "group": str(self.run_dir.parent.relative_to(cfg.runs_dir)),
+                     "config": OmegaConf.to_container(cfg, resolve=True)}
         # Rows and events past the checkpoint (or all of them, without one) belong to lost work: drop them.
-        self.logger = Logger(self.run_dir, cfg.use_tb, resume_frame=self.frame)
+        self.logger = Logger(self.run_dir, cfg.use_tb, resume_frame=self.frame, wandb=wandb)
         self.logger.restore(state["logger"] if state is not None else {"train_rows": 0, "eval_rows": 0})
         self._say(f"run directory {self.run_dir}" + (f", resumed at frame {self.frame}" if state else ""))
         self._say(f"replay buffer: {self.buffer.bytes_per_transition(episode_length):,.0f} bytes per transition "
