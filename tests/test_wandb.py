@@ -3,6 +3,7 @@
 import csv
 import json
 import sys
+import time
 
 import pytest
 import torch
@@ -44,6 +45,12 @@ def records(path):
 def read_run(offline_dir):
     """(run record, config, history rows, {metric: its x-axis}) of one offline wandb run directory."""
     (path,) = offline_dir.glob("*.wandb")
+    # Once, on a loaded machine, the second launch's file had no run record yet when read: wandb's core process
+    # can still be writing after finish() returns. Give it time before reading.
+    for _ in range(60):
+        if any(record.WhichOneof("record_type") == "run" for record in records(path)):
+            break
+        time.sleep(0.5)
     run, config, history, axes = None, {}, [], {}
     for record in records(path):
         kind = record.WhichOneof("record_type")
