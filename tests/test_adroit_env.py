@@ -292,6 +292,7 @@ def frames_of(env, acts):
     return out
 
 
+@pytest.mark.slow
 def test_two_envs_render_alternately_as_each_does_alone(make):
     # Different render settings give the two GL contexts different buffers, so a frame drawn into the other
     # env's context would differ (by about 70/255 on average, measured) and not only where the scenes do.
@@ -310,6 +311,7 @@ def test_two_envs_render_alternately_as_each_does_alone(make):
         assert_same(alone[name], together[name])
 
 
+@pytest.mark.slow
 def test_render_size_renders_natively_and_is_bounded_by_the_buffer(make):
     small, large = fast(make, "door", seed=2), fast(make, "door", seed=2, image_size=256)
     small.reset(), large.reset()
@@ -321,6 +323,7 @@ def test_render_size_renders_natively_and_is_bounded_by_the_buffer(make):
         small.render(300)  # fast_render shrinks the offscreen buffer to max(image_size, 256)
 
 
+@pytest.mark.slow
 def test_fast_render_is_close_to_the_default(make):
     default = make("hammer", 4)  # shadow map 4096, 8x MSAA: the default quality, about 20-35 frames/s here
     quick = fast(make, "hammer", seed=4)

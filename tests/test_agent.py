@@ -101,9 +101,18 @@ def test_an_objective_trains_encoder_trunk_and_its_own_parameters_not_the_actor(
     assert objective.scale.item() != 1.0
     assert not torch.equal(agent.encoder.convnet[0].weight, plain.encoder.convnet[0].weight)
     assert not torch.equal(agent.critic.trunk[0].weight, plain.critic.trunk[0].weight)
-    # Q heads see the objective only through the shared trunk; the actor update reads a detached h.
-    assert agent.actor.trunk[0].weight.grad is not None
-    assert torch.equal(agent.critic.q1[0].weight.grad, agent.critic.q1[0].weight.grad)
+    # The Q heads see the objective only through the shared trunk's output, which the critic step reads before it
+    # moves: their step is the plain agent's, bit for bit.
+    for head in ("q1", "q2"):
+        for (key, p), q in zip(getattr(agent.critic, head).named_parameters(), getattr(plain.critic, head).parameters()):
+            assert torch.equal(p, q), f"{head}.{key}: the objective reached a Q head"
+    # The objective's loss has no path to the actor (whose update reads a detached h) nor to the Q heads.
+    fresh = make(objectives=[LatentNorm()])
+    loss, _ = fresh.objectives[0].loss(fresh, fresh.encode(batch.obs), batch, 10_000)
+    loss.backward()
+    assert all(p.grad is None for p in fresh.actor.parameters())
+    assert all(p.grad is None for p in [*fresh.critic.q1.parameters(), *fresh.critic.q2.parameters()])
+    assert fresh.critic.trunk[0].weight.grad.abs().sum() > 0 and fresh.encoder.convnet[0].weight.grad.abs().sum() > 0
 
 
 def test_same_seed_same_updates_bit_for_bit():
@@ -127,18 +136,42 @@ def test_acting_uses_the_scheduled_std_and_the_mean_in_eval():
     assert late.mean(0).sub(torch.tensor(mean)).abs().max() < 0.05
 
 
-def test_state_observations_use_the_mlp_encoder():
+def test_state_observations_use_the_mlp_encoder_unaugmented():
     agent = make(obs_shape=(5,), dtype=torch.float32)
-    metrics = agent.update(random_batch(obs_shape=(5,), dtype=torch.float32), 10_000)
-    assert agent.encoder.repr_dim == 256 and torch.isfinite(metrics["critic_loss"])
+    assert agent.encoder.repr_dim == 256 and not agent.augment
+    assert not any(isinstance(m, torch.nn.Conv2d) for m in agent.encoder.modules())
+    twin, batch = copy.deepcopy(agent), random_batch(obs_shape=(5,), dtype=torch.float32)
+    torch.manual_seed(3)
+    metrics = agent.update(copy.deepcopy(batch), 10_000)
+    # By hand on the raw states (no shift draws on states: the target noise is the update's first draw).
+    torch.manual_seed(3)
+    h = twin.encoder(batch.obs)
+    with torch.no_grad():
+        next_h = twin.encoder(batch.next_obs)
+    loss, _ = twin.critic_loss(twin.critic.trunk(h), batch.action, batch.reward, batch.discount, next_h, 10_000)
+    assert metrics["critic_loss"].item() == pytest.approx(loss.item(), rel=1e-6)
+    loss.backward()
+    for (name, p), q in zip(agent.encoder.named_parameters(), twin.encoder.parameters()):
+        assert torch.allclose(p.grad, q.grad, atol=1e-6), name
 
 
-@pytest.mark.parametrize("precision", ["fp32", "bf16"])
-def test_precisions_give_finite_fp32_losses(precision):
-    agent = make([f"precision={precision}"])
-    metrics = agent.update(random_batch(), 10_000)
-    assert metrics["critic_loss"].dtype == torch.float32 and torch.isfinite(metrics["critic_loss"])
-    assert next(agent.encoder.parameters()).dtype == torch.float32
+def test_bf16_autocasts_the_update_and_logs_fp32_losses_close_to_fp32s():
+    """The same weights, batch and draws under precision=fp32 and bf16: bf16's losses are fp32 tensors within
+    bf16's rounding (about 1% here) of fp32's, and not equal to them (the autocast is in force); the weights stay
+    fp32 for both."""
+    fp32, bf16 = make(["precision=fp32"]), make(["precision=bf16"])
+    batch = random_batch()
+    metrics = {}
+    for name, agent in (("fp32", fp32), ("bf16", bf16)):
+        torch.manual_seed(1)
+        metrics[name] = agent.update(copy.deepcopy(batch), 10_000)
+        assert next(agent.encoder.parameters()).dtype == torch.float32
+    for key in ("critic_loss", "critic_target_q", "critic_q1"):
+        exact, rounded = metrics["fp32"][key], metrics["bf16"][key]
+        assert rounded.dtype == torch.float32 and torch.isfinite(rounded)
+        assert rounded.item() == pytest.approx(exact.item(), rel=3e-2), key
+    assert metrics["bf16"]["critic_loss"].item() != metrics["fp32"]["critic_loss"].item()
+    assert torch.equal(metrics["bf16"]["batch_reward"], metrics["fp32"]["batch_reward"])  # the same batch
 
 
 def proprio_agent(seed=0):

@@ -26,7 +26,9 @@ def frames(env, steps=3):
     return np.array(out)
 
 
-@pytest.mark.parametrize("name", ["walker_walk", "cheetah_run", "cartpole_swingup", "reacher_easy", "finger_spin"])
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.slow) if name != "cartpole_swingup" else name
+                                  for name in ("walker_walk", "cheetah_run", "cartpole_swingup", "reacher_easy",
+                                               "finger_spin")])
 def test_the_background_replaces_exactly_the_floor_and_the_sky(name):
     plain, noisy = DMCEnv(name, seed=0), DMCEnv(name, seed=0, background="noise")
     a, b = frames(plain, 2)[-1], frames(noisy, 2)[-1]  # the two envs share their states step by step
@@ -45,6 +47,7 @@ def test_fast_render_composites_the_same_way():
     assert np.array_equal(a[:, ~mask], b[:, ~mask]) and not np.array_equal(a[:, mask], b[:, mask])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["shapes", "noise"])
 def test_a_seed_repeats_its_backgrounds_another_differs_and_they_move(kind):
     first = frames(DMCEnv("cartpole_swingup", seed=3, background=kind))
@@ -53,6 +56,7 @@ def test_a_seed_repeats_its_backgrounds_another_differs_and_they_move(kind):
     assert not np.array_equal(first[0], first[-1])
 
 
+@pytest.mark.slow
 def test_a_saved_state_replays_the_next_episodes_backgrounds():
     env = DMCEnv("cartpole_swingup", seed=5, background="shapes")
     env.reset()
@@ -63,11 +67,13 @@ def test_a_saved_state_replays_the_next_episodes_backgrounds():
     assert np.array_equal(frames(resumed, 1), after) and set(state) == {"task", "background"}
 
 
+@pytest.mark.slow
 def test_default_pixels_are_unchanged():
     cfg = load_config(["task=dmc/cartpole_swingup"])
     assert np.array_equal(frames(make_env(cfg, 2)), frames(DMCEnv("cartpole_swingup", 2)))
 
 
+@pytest.mark.slow
 def test_the_eval_env_draws_other_backgrounds_and_eval_background_changes_their_kind():
     cfg = load_config(["task=dmc/cartpole_swingup", "background=shapes"])
     train, evaluation = make_env(cfg, 1), make_env(cfg, 1, evaluation=True)
@@ -99,6 +105,7 @@ def test_background_dir_reads_a_folder_of_pngs(tmp_path):
     assert len(seen) > 1 and seen <= set(colours)
 
 
+@pytest.mark.slow
 def test_bad_background_settings_are_one_sentence(tmp_path):
     (tmp_path / "empty").mkdir()
     cases = [(["background=video"], "not a folder"),

@@ -36,7 +36,11 @@ def test_distances():
     assert latent_distance(a, b, "huber_elementwise").tolist() == [[3.5, 2.5]]
     z = torch.zeros(1, 2, requires_grad=True)
     latent_distance(z, z.detach(), "l2").sum().backward()
-    assert torch.isfinite(z.grad).all()
+    assert torch.isfinite(z.grad).all()  # no 0/0 at a zero distance: the subgradient 0
+    assert torch.equal(z.grad, torch.zeros(1, 2))
+    apart = torch.tensor([[0.0, 3.0]], requires_grad=True)
+    latent_distance(apart, b, "l2").sum().backward()
+    torch.testing.assert_close(apart.grad, torch.tensor([[-0.8, 0.6]]))  # (a - b) / |a - b|
 
 
 def test_permutation_pairs_every_sample_once():

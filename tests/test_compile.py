@@ -79,6 +79,7 @@ def update(agent, b, step):
 
 @pytest.mark.parametrize("name, extra", [("drqv2", []), ("srl", []), ("dbc", []),  # DBC: its own step, after
                                          ("srl", ["srl.encoder_step=before"])])
+@pytest.mark.slow
 def test_the_compiled_update_agrees_with_the_eager_one(name, extra):
     schedule = ["stddev_schedule=linear(1.0,0.1,20)", *extra]  # the std changes at every update
     eager, compiled = make(name, False, schedule), make(name, True, schedule)
@@ -107,6 +108,7 @@ def test_the_compiled_update_agrees_with_the_eager_one(name, extra):
         assert steps == [float(s["step"]) for s in compiled.optimizers()[name].state.values()] == [5.0] * len(steps)
 
 
+@pytest.mark.slow
 def test_a_changing_std_and_step_do_not_recompile():
     agent = make("drqv2", True, ["stddev_schedule=linear(1.0,0.1,300)"])
     b = batch(0)
@@ -149,6 +151,7 @@ def test_adam_options_by_device_and_switch():
     assert adam_options("cuda", True, True) == {"capturable": True, "foreach": True}
 
 
+@pytest.mark.slow
 def test_checkpoints_move_between_eager_and_compiled_agents():
     eager, compiled = make("drqv2", False), make("drqv2", True)
     eager.update(batch(0), 10)  # eager Adam: fp32 step counts on the host

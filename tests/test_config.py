@@ -79,6 +79,7 @@ def test_only_a_task_refusal_lists_the_suites():
         assert ("suites:" in str(info.value)) == listed, override
 
 
+@pytest.mark.slow
 def test_cli_prints_one_sentence_and_creates_nothing(tmp_path):
     result = subprocess.run([sys.executable, "-m", "srl.cli", "train", "task=dmc/nope", f"runs_dir={tmp_path}/r"],
                             capture_output=True, text=True, timeout=120)

@@ -18,6 +18,7 @@ def test_the_crops_of_both_paths_give_the_same_frames():
         assert torch.equal(pad, gather)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", ["drqv2", "srl"])
 def test_a_run_on_the_device_path_is_the_cpu_run_bit_for_bit(tiny, agent):
     overrides = tiny + [f"agent={agent}", "num_train_frames=400"]

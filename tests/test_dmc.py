@@ -70,6 +70,7 @@ def test_saved_rng_state_replays_the_same_episode_start():
     assert not np.array_equal(first, other)
 
 
+@pytest.mark.slow
 def test_fast_render_is_nearly_the_default_picture():
     default = DMCEnv("cartpole_swingup", seed=0)
     fast = DMCEnv("cartpole_swingup", seed=0, fast_render=True)
@@ -80,6 +81,7 @@ def test_fast_render_is_nearly_the_default_picture():
     assert not np.array_equal(frames[0], frames[2])
 
 
+@pytest.mark.slow
 def test_reach_duplo_comes_from_the_manipulation_suite():
     env = DMCEnv("reach_duplo", seed=1)
     env.reset()

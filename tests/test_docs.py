@@ -23,6 +23,7 @@ def _cited_files():
     return sources + [ROOT / "README.md"]
 
 
+@pytest.mark.slow
 def test_the_docs_site_builds_strictly(tmp_path):
     pytest.importorskip("mkdocs")
     result = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
@@ -31,6 +32,7 @@ def test_the_docs_site_builds_strictly(tmp_path):
     assert (tmp_path / "site" / "methods" / "srl" / "index.html").exists()
 
 
+@pytest.mark.slow
 def test_the_strict_build_fails_on_a_broken_link(tmp_path):
     pytest.importorskip("mkdocs")
     shutil.copytree(DOCS, tmp_path / "docs")

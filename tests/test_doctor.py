@@ -3,8 +3,10 @@ import sys
 
 import imageio.v3 as iio
 import numpy as np
+import pytest
 
 
+@pytest.mark.slow
 def test_doctor_renders_dmc_and_names_the_backend(tmp_path):
     result = subprocess.run([sys.executable, "-m", "srl.cli", "doctor", "--out", str(tmp_path)], capture_output=True,
                             text=True, timeout=300)
@@ -19,6 +21,7 @@ def test_doctor_renders_dmc_and_names_the_backend(tmp_path):
     assert all(not np.array_equal(frames[0], other) for other in frames[1:])
 
 
+@pytest.mark.slow
 def test_doctor_says_what_to_install_when_rendering_fails():
     env = {"MUJOCO_GL": "glfw", "PATH": "/usr/bin:/bin", "DISPLAY": ""}
     result = subprocess.run([sys.executable, "-m", "srl.cli", "doctor"], capture_output=True, text=True,
@@ -31,6 +34,7 @@ def test_doctor_says_what_to_install_when_rendering_fails():
 BLOCK_DM_CONTROL = "import sys; sys.modules['dm_control'] = None; from srl.cli import main; sys.exit(main({}))"
 
 
+@pytest.mark.slow
 def test_a_missing_suite_is_one_sentence_with_the_install_command(tmp_path):
     doctor = subprocess.run([sys.executable, "-c", BLOCK_DM_CONTROL.format("['doctor']")], capture_output=True,
                             text=True, timeout=300)

@@ -41,13 +41,27 @@ def test_planted_dead_units_give_the_pooled_ratio():
 def test_the_monitor_reads_the_actors_linear_layers_from_a_forward_the_update_makes():
     torch.manual_seed(1)
     actor = Actor(32, 3, 8, 16)
+    with torch.no_grad():  # planted: 4 of the first policy layer's 16 units dead
+        actor.policy[0].weight[:4] = 0.0
+        actor.policy[0].bias[:4] = 0.0
     monitor = DormantMonitor(actor)
     assert len(monitor.layers) == 4  # trunk Linear and the three policy Linears
     h = torch.randn(64, 32)
     with monitor.recording():
         dist = actor(h, 0.2)
         dist.mean.sum().backward()  # gradients flow as usual
-    assert 0.0 <= monitor.ratio() <= 1.0
+    assert actor.policy[4].weight.grad is not None
+    # By hand from the four Linear outputs (pre-activation, pre-LayerNorm), pooled over 8 + 16 + 16 + 3 units.
+    with torch.no_grad():
+        lin = lambda layer, x: x @ layer.weight.T + layer.bias  # noqa: E731
+        y1 = lin(actor.trunk[0], h)
+        y2 = lin(actor.policy[0], torch.tanh(actor.trunk[1](y1)))
+        y3 = lin(actor.policy[2], torch.relu(y2))
+        y4 = lin(actor.policy[4], torch.relu(y3))
+        torch.testing.assert_close(actor(h, 0.2).mean, torch.tanh(y4))  # the forward written out is the actor's
+        means = [y.abs().mean(0) for y in (y1, y2, y3, y4)]
+    by_hand = sum(int((m < 0.025 * m.mean()).sum()) for m in means) / 43
+    assert monitor.ratio() == pytest.approx(by_hand) and 4 / 43 <= by_hand < 0.5
     with pytest.raises(RuntimeError, match="one recorded forward pass"):
         with monitor.recording():
             pass

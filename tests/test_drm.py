@@ -166,6 +166,7 @@ def test_perturbation_every_interval_shrinks_linear_layers_and_clears_adam():
     assert agent.mechanism.before_update(agent, 150) == {}  # only at multiples of the interval
 
 
+@pytest.mark.slow
 def test_drm_trains_a_few_hundred_frames_from_pixels_and_restores(tiny):
     run_dir = Trainer(load_config(tiny + ["agent=drm", "num_train_frames=400", "drm.perturb_interval=60"]),
                       quiet=True).run()
@@ -227,6 +228,7 @@ def test_another_methods_section_does_not_block_a_resume(tmp_path):
         Trainer(drm, quiet=True)._check_run_dir()
 
 
+@pytest.mark.slow
 def test_drm_trains_on_a_gym_task(tmp_path):
     cfg = load_config(["agent=drm", "task=gym/sparse_pendulum", f"runs_dir={tmp_path}", "batch_size=32",
                        "hidden_dim=32", "feature_dim=16", "num_seed_frames=200", "num_train_frames=600",
@@ -234,5 +236,10 @@ def test_drm_trains_on_a_gym_task(tmp_path):
     run_dir = Trainer(cfg, quiet=True).run()
     with open(run_dir / "train.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    assert all(0.0 <= float(r["actor_dormant_ratio"]) <= 1.0 for r in rows if r["actor_dormant_ratio"])
-    assert any(r.get("drm_perturb_factor") for r in rows)  # the perturbation at step 250 (and 500) happened
+    # 200-step episodes: the first is the seed phase (no update), the perturbations at steps 250 and 500 fall in
+    # the second and the third, each logged in its own episode's row.
+    assert [int(r["step"]) for r in rows] == [200, 400, 600]
+    assert [bool(r["actor_dormant_ratio"]) for r in rows] == [False, True, True]
+    assert all(0.0 <= float(r["actor_dormant_ratio"]) <= 1.0 for r in rows[1:])
+    assert [bool(r["drm_perturb_factor"]) for r in rows] == [False, True, True]
+    assert all(0.2 <= float(r["drm_perturb_factor"]) <= 1.0 for r in rows[1:])  # perturb_factor's clip

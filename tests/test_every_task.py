@@ -1,6 +1,6 @@
 """Every task of every suite works by name: the catalog matches the installed suites, each task composes with
-its preset, and its environment resets and steps (from states, in this process: rendering is tested per suite
-elsewhere)."""
+its preset, and its environment resets and steps, giving observations of its declared space (from states, in this
+process: rendering is tested per suite elsewhere)."""
 
 import numpy as np
 import pytest
@@ -47,7 +47,9 @@ def step_each(suite, names, class_name):
             obs, _ = env.reset()
             action = np.zeros(env.action_space.shape, dtype=np.float32)
             next_obs, reward, terminated, truncated, _ = env.step(action)
-            if obs.shape != next_obs.shape or not np.isfinite(next_obs).all() or not np.isfinite(reward):
+            space = env.observation_space
+            if (obs.shape != space.shape or next_obs.shape != space.shape or next_obs.dtype != space.dtype
+                    or not np.isfinite(next_obs).all() or np.ndim(reward) != 0 or not np.isfinite(reward)):
                 failures.append(name)
         finally:
             env.close()

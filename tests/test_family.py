@@ -53,7 +53,8 @@ def test_the_family_defaults_follow_their_codes():
     assert load_config(["agent=simsr"]).simsr.encoder_step == "after"
     assert load_config(["agent=deepmdp"]).deepmdp.model == "probabilistic"
     for name in ("mico", "simsr", "rap", "deepmdp"):
-        assert (make(name).window, make(name).window_obs) == (1, 1)
+        agent = make(name)
+        assert (agent.window, agent.window_obs) == (1, 1)
 
 
 @pytest.mark.parametrize("pairing", ["all", "permutation", "online"])

@@ -258,6 +258,7 @@ def tensors(tree, prefix=""):
     return out
 
 
+@pytest.mark.slow
 def test_a_dbc_run_with_its_own_encoder_step_resumes_to_the_same_weights_and_moments(tiny):
     """The representation Adam is part of the checkpoint: 200 frames, then resumed to 400, is the 400-frame run."""
     from omegaconf import OmegaConf

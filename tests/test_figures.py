@@ -40,6 +40,7 @@ def test_closest_pairs_against_brute_force():
         closest_pairs(z, gap=60, k=1)
 
 
+@pytest.mark.slow
 def test_similarity_image_and_pairs_from_a_trained_run(runs, tmp_path):
     import imageio.v3 as iio
 
@@ -61,6 +62,7 @@ def test_similarity_image_and_pairs_from_a_trained_run(runs, tmp_path):
     assert iio.imread(on_states).shape == (s + 84 + s, s + 2 * (84 + s), 3)  # dm_control renders the state
 
 
+@pytest.mark.slow
 def test_grad_cam_is_the_gradient_weighted_last_activation(runs):
     trained = load_trained(runs["drqv2"])
     try:
@@ -79,6 +81,7 @@ def test_grad_cam_is_the_gradient_weighted_last_activation(runs):
         trained.close()
 
 
+@pytest.mark.slow
 def test_heatmaps_share_one_scale_and_need_one_pixel_task(runs, tmp_path):
     import imageio.v3 as iio
 
@@ -92,15 +95,21 @@ def test_heatmaps_share_one_scale_and_need_one_pixel_task(runs, tmp_path):
         heatmaps([runs["srl_states"]], tmp_path / "x.png")
 
 
+@pytest.mark.slow
 def test_the_commands_and_their_sentences(runs, tmp_path):
     def srl(*args):
         return subprocess.run([sys.executable, "-m", "srl.cli", *args], capture_output=True, text=True)
 
+    import imageio.v3 as iio
+
+    s = SEPARATOR
     done = srl("similarity", str(runs["drqv2"]), "--states", "80", "--gap", "40", "--pairs", "2")
     assert done.returncode == 0 and (runs["drqv2"] / "similarity.png").is_file(), done.stderr
     assert done.stdout.count("latent distance") == 2
+    assert iio.imread(runs["drqv2"] / "similarity.png").shape == (s + 2 * (84 + s), s + 2 * (84 + s), 3)  # 2 pairs
     done = srl("heatmap", str(runs["drqv2"]), str(runs["srl"]), "--frames", "2", "--every", "5")
     assert done.returncode == 0 and (runs["drqv2"] / "heatmap.png").is_file(), done.stderr
+    assert iio.imread(runs["drqv2"] / "heatmap.png").shape == (s + 2 * (84 + s), s + 2 * (84 + s), 3)  # 2 runs x 2
     failed = srl("heatmap", str(runs["drqv2"]), str(runs["srl_states"]))
     assert failed.returncode == 2 and failed.stderr.count("\n") == 1 and "compare runs of one task" in failed.stderr
     with pytest.raises(UserError, match="is not a run directory"):

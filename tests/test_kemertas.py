@@ -136,6 +136,7 @@ def test_inverse_dynamics_joins_the_loss_and_trains_the_encoder_through_both_lat
     torch.testing.assert_close(metrics["kemertas_inverse_loss"], inverse.loss(z, next_z, batch.action).detach())
 
 
+@pytest.mark.slow
 def test_kemertas_trains_on_a_gym_task_with_its_bonus_in_the_stored_rewards(tmp_path):
     cfg = load_config(["agent=kemertas", "task=gym/continuous_cartpole", f"runs_dir={tmp_path}", "batch_size=32",
                        "hidden_dim=32", "feature_dim=16", "num_seed_frames=200", "num_train_frames=600",
@@ -151,10 +152,20 @@ def test_kemertas_trains_on_a_gym_task_with_its_bonus_in_the_stored_rewards(tmp_
     assert float(rows[-1]["kemertas_inverse_loss"]) > 0
 
 
+@pytest.mark.slow
 def test_kemertas_trains_a_few_hundred_frames_from_pixels(tiny):
-    run_dir = Trainer(load_config(tiny + ["agent=kemertas", "num_train_frames=300", "kemertas.ir_weight=1.0",
-                                          "kemertas.id_weight=1.0", "kemertas.max_norm=true"]), quiet=True).run()
+    trainer = Trainer(load_config(tiny + ["agent=kemertas", "num_train_frames=300", "kemertas.ir_weight=1.0",
+                                          "kemertas.id_weight=1.0", "kemertas.max_norm=true"]), quiet=True)
+    run_dir = trainer.run()
     with open(run_dir / "train.csv", newline="") as f:
-        last = list(csv.DictReader(f))[-1]
-    assert float(last["kemertas_loss"]) >= 0 and float(last["episode_bonus"]) > 0
-    assert float(last["kemertas_inverse_loss"]) > 0
+        rows = list(csv.DictReader(f))
+    assert [int(r["step"]) for r in rows] == [50, 100, 150]
+    # The bonus joins the stored rewards and not the logged return: the buffer holds, over the three whole
+    # episodes, the returns plus the bonuses (each step's bonus in (0, ir_weight * ir_max = 0.1]).
+    stored = trainer.buffer.reward[:trainer.buffer.num_written].double().sum().item()
+    logged = sum(float(r["episode_reward"]) + float(r["episode_bonus"]) for r in rows)
+    assert trainer.buffer.num_written == 3 * 51 and stored == pytest.approx(logged, rel=1e-5)
+    assert all(0 < float(r["episode_bonus"]) <= 0.1 * 50 for r in rows)
+    last = rows[-1]
+    assert float(last["kemertas_loss"]) >= 0 and float(last["kemertas_inverse_loss"]) > 0
+    assert 0.0 <= float(last["kemertas_outside_ball"]) <= 1.0

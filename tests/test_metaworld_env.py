@@ -60,6 +60,7 @@ def test_unknown_camera_raises_instead_of_using_the_free_camera():
         MetaWorldEnv("reach", seed=0, camera="front")
 
 
+@pytest.mark.slow
 def test_pixels_are_single_uint8_frames_and_actions_lie_in_the_unit_box():
     env = MetaWorldEnv("pick-place", seed=0, **FAST)
     obs, info = env.reset()
@@ -93,6 +94,7 @@ def _image_row(env, point):
     return 0.5 * env._size - focal * local[1] / -local[2]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("camera,flipped", [("corner2", True), ("corner4", True), ("gripperPOV", False)])
 def test_frames_are_upright(camera, flipped):
     env = MetaWorldEnv("pick-place", seed=0, camera=camera, **FAST)
@@ -119,6 +121,7 @@ def test_corner4_is_the_close_up_of_corner2():
     env.close()
 
 
+@pytest.mark.slow
 def test_episodes_are_500_frames_truncated_and_never_terminated():
     env = MetaWorldEnv("reach", seed=0, obs="states", action_repeat=2)
     for _ in range(2):  # the second episode checks that reset restarts the count
@@ -128,6 +131,7 @@ def test_episodes_are_500_frames_truncated_and_never_terminated():
     env.close()
 
 
+@pytest.mark.slow
 def test_action_repeat_stops_at_the_end_of_the_episode():
     env = MetaWorldEnv("reach", seed=0, obs="states", action_repeat=3)
     env.reset()
@@ -146,6 +150,7 @@ def test_max_episode_frames_shortens_episodes():
     env.close()
 
 
+@pytest.mark.slow
 def test_sparse_reward_is_the_success_flag():
     # The scripted expert solves pick-place (seed 0, MT1's first draw) at its 59th step (t=58 from 0).
     env = MetaWorldEnv("pick-place", seed=0, obs="states", action_repeat=1, reward="sparse", goals="mt1")
@@ -160,6 +165,7 @@ def test_sparse_reward_is_the_success_flag():
     env.close()
 
 
+@pytest.mark.slow
 def test_action_repeat_sums_rewards_and_reports_success_at_any_sub_step():
     # Seed 1's expert first succeeds on the second sub-step of agent step 25, so that step is a mixed one.
     one = MetaWorldEnv("pick-place", seed=1, obs="states", action_repeat=1)
@@ -186,6 +192,7 @@ def test_action_repeat_sums_rewards_and_reports_success_at_any_sub_step():
         env.close()
 
 
+@pytest.mark.slow
 def test_dense_rewards_lie_in_0_to_10_per_frame():
     env = MetaWorldEnv("pick-place", seed=0, obs="states", action_repeat=2)
     act = expert("pick-place")
@@ -204,6 +211,7 @@ def _episode(env, seed, steps=25):
     return [obs] + [step[0] for step in run(env, actions)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("goals", ["fresh", "mt1"])
 def test_seeds_repeat_and_each_reset_draws_a_task(goals):
     a = MetaWorldEnv("pick-place", seed=3, obs="states", max_episode_frames=50, goals=goals)
@@ -227,6 +235,7 @@ def _goals(env, resets):
     return [tuple(np.round(env.reset()[0][36:39], 6)) for _ in range(resets)]
 
 
+@pytest.mark.slow
 def test_fresh_goals_are_new_on_every_reset_where_mt1_draws_from_its_pool_of_50():
     """DrM's protocol (_freeze_rand_vec = False): 200 resets give 200 goals, none from MT1's pool; MT1's give
     at most 50. The default is DrM's, for every MetaWorld task."""
@@ -246,6 +255,7 @@ def test_fresh_goals_are_new_on_every_reset_where_mt1_draws_from_its_pool_of_50(
     fresh.close(), mt1.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("goals", ["fresh", "mt1"])
 def test_rng_state_replays_the_next_episode_through_a_checkpoint(goals):
     env = MetaWorldEnv("pick-place", seed=5, obs="states", max_episode_frames=50, goals=goals)
@@ -267,6 +277,7 @@ def test_rng_state_replays_the_next_episode_through_a_checkpoint(goals):
     env.close(), fresh.close()
 
 
+@pytest.mark.slow
 def test_two_envs_rendering_alternately_give_their_own_pixels():
     def frames_alone(name, seed):
         env = MetaWorldEnv(name, seed=seed, action_repeat=1, max_episode_frames=4, **FAST)
@@ -288,6 +299,7 @@ def test_two_envs_rendering_alternately_give_their_own_pixels():
     first.close(), second.close()
 
 
+@pytest.mark.slow
 def test_fast_render_is_close_to_the_default_and_videos_render_at_their_own_size():
     default = MetaWorldEnv("pick-place", seed=0)
     fast = MetaWorldEnv("pick-place", seed=0, fast_render=True)

@@ -51,7 +51,8 @@ def random_batch(agent, cfg, obs_shape, dtype, action_dim, size=4):
                  next_proprio=torch.randn(size, hand, generator=g) if hand else None)
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", [task if task in ("dmc/walker_walk", "gym/sparse_pendulum")
+                                  else pytest.param(task, marks=pytest.mark.slow) for task in TASKS])
 @pytest.mark.parametrize("backbone", ["drqv2", "sac"])
 @pytest.mark.parametrize("agent_name", AGENTS)
 def test_each_method_composes_and_updates_on_each_suite(agent_name, backbone, task):

@@ -20,7 +20,11 @@ def test_radius_and_projection():
     # The projection passes gradients (it is applied to the encoder output inside the losses).
     z = torch.tensor([[30.0, 40.0]], requires_grad=True)
     project_to_ball(z, 10.0).sum().backward()
-    assert torch.isfinite(z.grad).all() and z.grad.abs().sum() > 0
+    # d/dz of 10 (z_1 + z_2) / |z| at (30, 40): 10 ((1, 1) / 50 - 70 (30, 40) / 50^3) = (0.032, -0.024)
+    torch.testing.assert_close(z.grad, torch.tensor([[0.032, -0.024]]))
+    inside = torch.tensor([[3.0, 4.0]], requires_grad=True)
+    project_to_ball(inside, 10.0).sum().backward()
+    torch.testing.assert_close(inside.grad, torch.ones(1, 2))  # the identity inside the ball
 
 
 def test_intrinsic_reward_is_half_the_mean_squared_error_clipped():

@@ -215,14 +215,44 @@ def test_the_element_wise_distance_regresses_each_dimension_on_its_own_target():
                                         rel=1e-5)
 
 
+def cut(batch, window):
+    """The batch's first ``window`` steps: what an agent of that window reads of it."""
+    out = copy.deepcopy(batch)
+    out.window_action, out.window_reward = out.window_action[:, :window], out.window_reward[:, :window]
+    out.window_mask = out.window_mask[:, :window]
+    return out
+
+
 @pytest.mark.parametrize("overrides", [["srl.target=consecutive"], ["srl.target=mean_margin"],
                                        ["srl.distance=l1"], ["srl.distance=huber_elementwise"],
-                                       ["srl.model=probabilistic"], ["srl.T=3"], ["precision=bf16"]])
-def test_every_switch_updates_to_finite_metrics(overrides):
-    agent = make("srl", overrides)
-    metrics = agent.update(window_batch(window=agent.window), 10_000)
-    assert all(math.isfinite(v.item()) for v in metrics.values())
-    assert metrics["critic_loss"].dtype == torch.float32
+                                       ["srl.model=probabilistic"], ["srl.T=3"]])
+def test_every_switch_is_read_by_the_update(overrides):
+    """The same weights, batch and draws with and without the switch: its SRL loss is another one (a switch the
+    update ignored would give the default's, bit for bit). The targets and distances themselves are checked by
+    hand in test_bisim_metric.py and above."""
+    agent, default = make("srl", overrides), make("srl")
+    assert agent.window == (3 if "srl.T=3" in overrides else 2)
+    batch = window_batch(window=agent.window)
+    metrics = {}
+    for name, each in (("switched", agent), ("default", default)):
+        torch.manual_seed(4)
+        metrics[name] = each.update(cut(batch, each.window), 10_000)
+    assert all(math.isfinite(v.item()) for v in metrics["switched"].values())
+    assert metrics["switched"]["srl_loss"].item() != metrics["default"]["srl_loss"].item()
+    assert torch.equal(metrics["switched"]["batch_reward"], metrics["default"]["batch_reward"])  # the same batch
+
+
+def test_bf16_srl_losses_are_fp32_tensors_close_to_fp32s():
+    fp32, bf16 = make("srl"), make("srl", ["precision=bf16"])
+    batch = window_batch(window=fp32.window)
+    metrics = {}
+    for name, agent in (("fp32", fp32), ("bf16", bf16)):
+        torch.manual_seed(4)
+        metrics[name] = agent.update(copy.deepcopy(batch), 10_000)
+    for key in ("srl_loss", "latent_distance", "bisim_target", "srl_model_loss", "critic_loss"):
+        assert metrics["bf16"][key].dtype == torch.float32, key
+        assert metrics["bf16"][key].item() == pytest.approx(metrics["fp32"][key].item(), rel=2e-2), key
+    assert metrics["bf16"]["srl_loss"].item() != metrics["fp32"]["srl_loss"].item()  # the autocast is in force
 
 
 # --- DBC ---
@@ -300,11 +330,30 @@ def test_dbc_transition_loss_is_the_gaussian_nll_of_the_next_latent():
     assert error.item() == pytest.approx(next_z.pow(2).sum(-1).mean().item(), rel=1e-5)
 
 
-def test_objectives_on_state_observations():
-    for name in ("srl", "dbc"):
-        agent = make(name, obs_shape=(5,), dtype=torch.float32)
-        metrics = agent.update(window_batch(window=agent.window, obs_shape=(5,), dtype=torch.float32), 10_000)
-        assert all(math.isfinite(v.item()) for v in metrics.values())
+def test_on_state_observations_the_srl_loss_is_summed_with_the_critics():
+    """States: the MLP encoder, no shift. SRL's default encoder step (summed): one backward of the critic's loss
+    plus the objective's, on the one encoding, with the critic's target noise drawn first. (DBC's own step after
+    the critic's, on states, is checked against a hand reference in test_fidelity.py.)"""
+    agent = make("srl", obs_shape=(5,), dtype=torch.float32)
+    assert agent.encoder_step == "summed" and not agent.augment
+    twin, batch = copy.deepcopy(agent), window_batch(window=agent.window, obs_shape=(5,), dtype=torch.float32)
+    torch.manual_seed(6)
+    metrics = agent.update(copy.deepcopy(batch), 10_000)
+    torch.manual_seed(6)
+    encoded = encode(twin, batch)
+    with torch.no_grad():
+        next_h = twin.encoder(batch.next_obs)
+    critic, _ = twin.critic_loss(encoded.trunk, batch.action, batch.reward, batch.discount, next_h, 10_000)
+    objective, objective_metrics = twin.objectives[0].loss(twin, encoded, batch, 10_000)
+    assert metrics["critic_loss"].item() == pytest.approx(critic.item(), rel=1e-6)
+    for key, value in objective_metrics.items():
+        assert metrics[key].item() == pytest.approx(value.item(), rel=1e-5, abs=1e-7), key
+    (critic + objective).backward()
+    for (name, p), q in zip(agent.encoder.named_parameters(), twin.encoder.parameters()):
+        torch.testing.assert_close(p.grad, q.grad, rtol=1e-5, atol=1e-7, msg=name)
+    for (name, p), q in zip(agent.objectives.named_parameters(), twin.objectives.parameters()):
+        if q.grad is not None:
+            torch.testing.assert_close(p.grad, q.grad, rtol=1e-5, atol=1e-7, msg=name)
 
 
 def test_unknown_switch_values_are_one_sentence():

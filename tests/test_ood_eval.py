@@ -2,6 +2,7 @@
 
 import csv
 
+import numpy as np
 import pytest
 
 from srl.config import load_config
@@ -18,6 +19,7 @@ def rows(path):
         return [{k: v for k, v in row.items() if k not in TIMING} for row in csv.DictReader(f)]
 
 
+@pytest.mark.slow
 def test_ood_columns_join_the_eval_rows_and_change_nothing_else(tiny):
     plain = Trainer(load_config(tiny + STATES + ["experiment=plain"]), quiet=True).run()
     ood = Trainer(load_config(tiny + STATES + ["experiment=ood", OOD]), quiet=True).run()
@@ -29,6 +31,7 @@ def test_ood_columns_join_the_eval_rows_and_change_nothing_else(tiny):
     assert [{k: v for k, v in r.items() if not k.startswith("ood_")} for r in evals] == rows(plain / "eval.csv")
 
 
+@pytest.mark.slow
 def test_a_run_with_ood_eval_resumes_to_the_same_logs(tiny):
     straight = Trainer(load_config(tiny + STATES + ["experiment=straight", OOD]), quiet=True).run()
     Trainer(load_config(tiny + STATES + ["experiment=extended", OOD, "num_train_frames=200"]), quiet=True).run()
@@ -38,9 +41,20 @@ def test_a_run_with_ood_eval_resumes_to_the_same_logs(tiny):
 
 @pytest.mark.slow
 def test_pixels_evaluate_out_of_distribution_on_another_background(tiny):
-    run = Trainer(load_config(tiny + ["background=shapes", "ood_eval=eval_background=noise", "num_train_frames=200"]),
-                  quiet=True).run()
-    assert all(r["ood_episode_reward"] for r in rows(run / "eval.csv"))
+    from test_backgrounds import behind_the_scene
+
+    trainer = Trainer(load_config(tiny + ["background=shapes", "ood_eval=eval_background=noise",
+                                          "num_train_frames=200"]), quiet=True)
+    trainer._build()
+    # The evaluation env shows flat-coloured shapes behind the scene; the out-of-distribution one uniform noise
+    # (std 74), on the same initial state.
+    (shapes, _), (noise, _) = trainer.eval_env.reset(), trainer.ood_env.reset()
+    mask = behind_the_scene(trainer.eval_env)
+    assert np.array_equal(mask, behind_the_scene(trainer.ood_env)) and np.array_equal(shapes[:, ~mask], noise[:, ~mask])
+    assert noise[:, mask].std() > 60 and shapes[:, mask].std() < 50
+    evals = rows(trainer.run() / "eval.csv")
+    assert [int(r["frame"]) for r in evals] == [0, 200]
+    assert all(float(r["ood_episode_length"]) == 100 and r["ood_episode_reward"] for r in evals)
 
 
 @pytest.mark.parametrize("ood,words", [

@@ -17,6 +17,7 @@ def weights(run_dir):
             for key, value in agent[part].items()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", ["drqv2", "srl"])
 def test_one_environment_in_a_worker_process_is_the_in_process_run_bit_for_bit(tiny, agent):
     overrides = tiny + [f"agent={agent}", "num_train_frames=400"]
@@ -28,6 +29,7 @@ def test_one_environment_in_a_worker_process_is_the_in_process_run_bit_for_bit(t
     assert a.keys() == b.keys() and all(torch.equal(a[key], b[key]) for key in a)
 
 
+@pytest.mark.slow
 def test_four_environments_keep_the_update_to_data_ratio(tiny):
     overrides = tiny + ["num_train_frames=800"]
     one = Trainer(load_config(overrides + ["experiment=one"]), quiet=True).run()
@@ -50,6 +52,7 @@ def test_four_environments_keep_the_update_to_data_ratio(tiny):
     assert float(train[-1]["frames_per_hour"]) > 0 and float(train[-1]["time_env"]) > 0
 
 
+@pytest.mark.slow
 def test_timing_columns_say_where_the_time_goes(tiny):
     run_dir = Trainer(load_config(tiny + ["num_train_frames=400"]), quiet=True).run()
     for row in rows(run_dir / "train.csv"):
@@ -96,6 +99,7 @@ def test_speed_sums_the_rounds_after_the_seed_phase_by_hand(tmp_path):
     assert speed(path)["frames"] == 600
 
 
+@pytest.mark.slow
 def test_a_budget_ending_mid_round_stops_there_with_a_final_evaluation_and_checkpoint(tiny):
     # 150 agent steps with two envs of 50-step episodes: one round, then 25 steps into the second.
     run_dir = Trainer(load_config(tiny + ["num_envs=2", "num_train_frames=300"]), quiet=True).run()

@@ -58,6 +58,7 @@ def test_probe_writes_the_table_json_and_figure(runs):
     assert frames == [0, 600] and (runs / "over/probe_over_training.png").is_file()
 
 
+@pytest.mark.slow
 def test_bad_probe_input_is_one_sentence(runs, tmp_path):
     for args, says in ((["probe", str(tmp_path)], "holds no run"),
                        (["probe", str(runs), "--states", "5"], "--states >= 20")):

@@ -13,6 +13,7 @@ from srl.errors import UserError
 KWARGS = dict(name="cartpole_balance", seed=3, fast_render=True, msaa=False)
 
 
+@pytest.mark.slow
 def test_a_remote_env_matches_the_local_one_step_for_step_and_after_an_rng_restore():
     remote, local = ProcessEnv("srl.envs.dmc", "DMCEnv", **KWARGS), DMCEnv(**KWARGS)
     try:
@@ -34,6 +35,7 @@ def test_a_remote_env_matches_the_local_one_step_for_step_and_after_an_rng_resto
         local.close()
 
 
+@pytest.mark.slow
 def test_errors_come_back_as_themselves_and_the_env_keeps_working():
     remote = ProcessEnv("srl.envs.dmc", "DMCEnv", **KWARGS)
     try:
@@ -48,11 +50,13 @@ def test_errors_come_back_as_themselves_and_the_env_keeps_working():
         remote.reset()
 
 
+@pytest.mark.slow
 def test_a_failing_constructor_is_reported_in_the_parent():
     with pytest.raises(AttributeError):
         ProcessEnv("srl.envs.dmc", "NoSuchEnv", **KWARGS)
 
 
+@pytest.mark.slow
 def test_a_dead_child_is_one_sentence():
     remote = ProcessEnv("srl.envs.dmc", "DMCEnv", **KWARGS)
     os.kill(remote._process.pid, signal.SIGKILL)
@@ -68,6 +72,7 @@ def _episode(env, actions):
     return frames
 
 
+@pytest.mark.slow
 def test_train_and_eval_envs_of_two_suites_rendering_alternately_match_each_alone():
     """The pitfall of spec/envs.md 5: gymnasium-MuJoCo envs in one process draw into each other's contexts."""
     from srl.config import load_config

@@ -67,7 +67,8 @@ def valid_starts(episodes, n, lookahead, first_kept=None):
     return starts
 
 
-@pytest.mark.parametrize("k,n,window", [(3, 3, 0), (1, 1, 0), (2, 5, 2), (3, 3, 4)])
+@pytest.mark.parametrize("k,n,window", [(3, 3, 0), pytest.param(1, 1, 0, marks=pytest.mark.slow), (2, 5, 2),
+                                        pytest.param(3, 3, 4, marks=pytest.mark.slow)])
 def test_samples_match_brute_force_and_cover_every_valid_start(k, n, window):
     rng = np.random.default_rng(k * 100 + n * 10 + window)
     episodes = make_episodes(rng, 30)
@@ -174,8 +175,20 @@ def test_pixel_frames_are_stored_once():
     buffer.add_first(frames[0])
     for t in range(1, 11):
         buffer.add(np.zeros(6), 0.0, frames[t], terminated=False, truncated=t == 10)
-    batch = buffer.sample(16)
-    assert batch.obs.shape == (16, 9, 84, 84) and batch.obs.dtype == torch.uint8
+    batch = buffer.sample(64)
+    assert batch.obs.shape == (64, 9, 84, 84) and batch.obs.dtype == torch.uint8
+    # Frame t is the constant t: each sample's stacks are those of its start t and of its n-step end.
+    def stack(u):
+        return torch.cat([torch.full((3, 84, 84), max(u - back, 0), dtype=torch.uint8) for back in (2, 1, 0)])
+
+    starts = set()
+    for i in range(64):
+        t = int(batch.obs[i, -1, 0, 0])
+        steps = min(3, 10 - t)
+        starts.add(t)
+        assert torch.equal(batch.obs[i], stack(t)) and torch.equal(batch.next_obs[i], stack(t + steps)), t
+        assert batch.discount[i].item() == pytest.approx(0.99**steps)  # truncated: always a bootstrap
+    assert starts <= set(range(10)) and len(starts) >= 8
 
 
 def test_state_dict_round_trip_resumes_the_same_samples():
@@ -255,7 +268,7 @@ def fill_lanes(buffer, lanes):
             cursors[lane] = (index + 1, 0) if t == episode["length"] else (index, t + 1)
 
 
-@pytest.mark.parametrize("sync_free", [False, True])
+@pytest.mark.parametrize("sync_free", [False, pytest.param(True, marks=pytest.mark.slow)])  # sync-free vs rejection: below
 def test_lanes_keep_each_environments_episodes_apart_and_cover_every_valid_start(sync_free):
     rng = np.random.default_rng(11)
     # Episode ids are unique over lanes: lane l holds ids 100 l, 100 l + 1, ...

@@ -101,6 +101,7 @@ def srl(*args):
     return subprocess.run([sys.executable, "-m", "srl.cli", *args], capture_output=True, text=True)
 
 
+@pytest.mark.slow
 def test_the_command_saves_every_table_and_bad_input_gets_one_sentence(runs_dir, tmp_path):
     done = srl("table", str(runs_dir / "table4"), "--save")
     assert done.returncode == 0, done.stderr
@@ -137,6 +138,7 @@ def test_the_published_drqv2_curve_is_the_mean_of_its_ten_seeds():
     assert reference_curve("metaworld/pick-place") is None and reference_curve("dmc/no_such_task") is None
 
 
+@pytest.mark.slow
 def test_plot_draws_a_panel_per_task_with_the_reference_where_it_exists(runs_dir, tmp_path):
     import matplotlib.image
 
@@ -161,6 +163,7 @@ def test_per_seed_cells_list_the_seeds_in_order(runs_dir):
     assert [float(v) for v in rows[1][-1].split()] == [50.0, 90.0]
 
 
+@pytest.mark.slow
 def test_split_draws_a_panel_per_value_of_a_config_key_and_trims_the_shared_labels(tmp_path):
     from srl.analysis.plot import _line_labels
 
@@ -209,6 +212,7 @@ def test_stats_score_each_suite_on_its_scale_and_aggregate_with_rliable(tmp_path
     assert np.array_equal(again["srl"], intervals["srl"])  # seeded: the same intervals
 
 
+@pytest.mark.slow
 def test_the_stats_command_writes_the_profiles(tmp_path):
     import matplotlib.image
 
@@ -216,8 +220,11 @@ def test_the_stats_command_writes_the_profiles(tmp_path):
         write_run(tmp_path, "e", "metaworld/pick-place", "srl", seed, [(0, 0.0), (1000, 1.0)], success="success_rate")
     done = srl("stats", str(tmp_path / "e"), "--reps", "200")
     assert done.returncode == 0, done.stderr
-    assert "| srl | 2 | " in done.stdout and "metaworld success_rate" in done.stdout
-    for name in ("profiles.png", "profiles_intervals.png"):
-        assert matplotlib.image.imread(tmp_path / "e" / name).shape[0] > 100
+    assert "metaworld success_rate" in done.stdout
+    # Both seeds end at a success rate of 0.1 (write_run's 0.1 per evaluation index): every interval is a point.
+    point = "0.100 [0.100, 0.100]"
+    assert f"| srl | 2 | {point} | {point} | {point} | 0.900 [0.900, 0.900] |" in done.stdout  # gap: 1 - 0.1
+    assert matplotlib.image.imread(tmp_path / "e" / "profiles.png").shape[:2] == (4 * 110, 6 * 110)
+    assert matplotlib.image.imread(tmp_path / "e" / "profiles_intervals.png").shape[0] > 100
     failed = srl("stats", str(tmp_path / "e"), "--reps", "5")
     assert failed.returncode == 2 and "--reps must be at least 100" in failed.stderr

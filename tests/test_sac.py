@@ -6,8 +6,10 @@ import math
 
 import pytest
 import torch
+import torch.nn.functional as F
 
 from srl.agents import SACAgent, make_agent
+from srl.agents.objectives.base import Encoded
 from srl.config import load_config
 from srl.data.replay import Batch
 from srl.errors import UserError
@@ -104,18 +106,76 @@ def test_the_temperature_moves_towards_the_target_entropy():
     before = agent.alpha.item()
     agent.update_actor_and_alpha(agent.encoder(batch().obs).detach())
     assert agent.alpha.item() > before
+    # A wide one, a = 2 tanh(u), u ~ N(0, 1): log pi(a) = log N(u) - log(1 - tanh(u)^2) - log 2 lies below -0.9
+    # for every u, under 1 = -H_target, so alpha falls.
+    wide = sac_agent(["sac.init_temperature=1.0"])
+    with torch.no_grad():
+        last = wide.actor.policy[-1]
+        last.weight.zero_()
+        last.bias.copy_(torch.tensor([0.0, math.atanh(2 / 3)]))  # log std = -10 + 6 (2/3 + 1) = 0
+    z = wide.encoder(batch().obs).detach()
+    assert wide.actor(z).log_std.abs().max().item() < 1e-6
+    wide.update_actor_and_alpha(z)
+    assert wide.alpha.item() < before
 
 
-@pytest.mark.parametrize("name", ["srl", "dbc", "kemertas"])
-def test_every_objective_updates_on_sac(name):
+def sac_update_by_hand(twin, b, step):
+    """The encoder's steps of one SAC update with an objective, written out (the module docstring of sac.py): the
+    critic's loss on E(s_t), with the objective's summed into its backward (srl), or the objective's own step on
+    the stepped encoder by its own Adam after it (dbc, kemertas). Returns the objective's metrics."""
+    with torch.no_grad():
+        next_action, next_log_prob = twin.sample(twin.encoder(b.next_obs))  # the critic's draw, the first
+        q1t, q2t = twin.critic_target(twin.encoder_target(b.next_obs), next_action)
+        target = b.reward + b.discount * (torch.min(q1t, q2t) - twin.alpha * next_log_prob)
+    z = twin.encoder(b.obs)
+    q1, q2 = twin.critic(z, b.action)
+    critic = F.mse_loss(q1, target) + F.mse_loss(q2, target)
+    objective = twin.objectives[0]
+    adams = [twin.encoder_opt, twin.critic_opt]
+    if objective.encoder_step == "summed":
+        loss, metrics = objective.loss(twin, Encoded(h=z, trunk=z, pre_tanh=z), b, step)
+        steps = [(adams + [twin.objective_opt], critic + loss)]
+    else:
+        steps = [(adams, critic)]
+    for optimizers, total in steps:
+        for adam in optimizers:
+            adam.zero_grad(set_to_none=True)
+        total.backward()
+        for adam in optimizers:
+            adam.step()
+    if objective.encoder_step == "after":
+        z = twin.encoder(b.obs)
+        loss, metrics = objective.loss(twin, Encoded(h=z, trunk=z, pre_tanh=z), b, step)
+        for adam in (twin.representation_opt, twin.objective_opt):
+            adam.zero_grad(set_to_none=True)
+        loss.backward()
+        for adam in (twin.representation_opt, twin.objective_opt):
+            adam.step()
+    return metrics
+
+
+@pytest.mark.parametrize("name,encoder_step", [("srl", "summed"), ("dbc", "after"), ("kemertas", "after")])
+def test_every_objective_on_sac_steps_the_encoder_as_written_out(name, encoder_step):
     agent = sac_agent([f"agent={name}"])
+    assert agent.encoder_step == encoder_step
+    twin, b = copy.deepcopy(agent), batch(window=agent.window)
     before = [p.detach().clone() for p in agent.encoder.parameters()]
-    metrics = agent.update(batch(window=agent.window), 5000)
+    torch.manual_seed(8)
+    metrics = agent.update(copy.deepcopy(b), 5000)
+    torch.manual_seed(8)
+    by_hand = sac_update_by_hand(twin, b, 5000)
     loss_key = {"srl": "srl_loss", "dbc": "dbc_loss", "kemertas": "kemertas_loss"}[name]
     assert math.isfinite(metrics[loss_key].item())
-    assert all(not torch.equal(a, b) for a, b in zip(before, agent.encoder.parameters()))
+    for key, value in by_hand.items():
+        assert metrics[key].item() == pytest.approx(value.item(), rel=1e-5, abs=1e-7), key
+    for (key, p), q in zip(agent.encoder.named_parameters(), twin.encoder.parameters()):
+        torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-7, msg=key)
+    for (key, p), q in zip(agent.objectives.named_parameters(), twin.objectives.parameters()):
+        torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-7, msg=key)
+    assert all(not torch.equal(a, p) for a, p in zip(before, agent.encoder.parameters()))
 
 
+@pytest.mark.slow
 def test_srl_on_sac_trains_on_a_gym_task_and_resumes_its_temperature(tmp_path):
     overrides = ["agent=srl", "backbone=sac", "task=gym/sparse_pendulum", f"runs_dir={tmp_path}", "batch_size=32",
                  "hidden_dim=32", "num_seed_frames=200", "num_train_frames=600", "eval_every_frames=300",
@@ -138,9 +198,22 @@ def test_srl_on_sac_trains_on_a_gym_task_and_resumes_its_temperature(tmp_path):
     restored.eval_env.close()
 
 
+@pytest.mark.slow
 def test_dbc_on_sac_trains_from_pixels(tiny):
     run_dir = Trainer(load_config(tiny + ["agent=dbc", "backbone=sac", "num_train_frames=300", "hidden_dim=32"]),
                       quiet=True).run()
+    assert run_dir.parent.name == "dbc_sac"
     with open(run_dir / "train.csv", newline="") as f:
-        last = list(csv.DictReader(f))[-1]
-    assert math.isfinite(float(last["dbc_loss"])) and math.isfinite(float(last["critic_loss"]))
+        rows = list(csv.DictReader(f))
+    # 50-step episodes; the seed phase is the first one. Its end brings a burst of 50 updates at step 50, then one
+    # at each of steps 51..149.
+    assert [int(r["step"]) for r in rows] == [50, 100, 150]
+    assert [int(r["update"]) for r in rows] == [0, 50 + 49, 50 + 99]
+    assert not rows[0]["dbc_loss"] and all(math.isfinite(float(r[k])) for r in rows[1:]
+                                           for k in ("dbc_loss", "critic_loss", "dbc_transition_loss"))
+    # The SAC encoder on pixels: DrQ-v2's convs over the 9 stacked channels, then Linear-LayerNorm to 16-d.
+    from srl.train import checkpoint
+
+    encoder = checkpoint.load(run_dir / "checkpoint.pt")["agent"]["encoder"]
+    assert encoder["convs.convnet.0.weight"].shape == (32, 9, 3, 3)
+    assert encoder["head.0.weight"].shape == (16, 32 * 35 * 35) and encoder["head.1.weight"].shape == (16,)

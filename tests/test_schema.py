@@ -112,6 +112,7 @@ def test_the_readme_worked_example_is_a_method_in_one_file(example_method):
     assert math.isclose(float(metrics["spread"]), float(spread), rel_tol=1e-5)
 
 
+@pytest.mark.slow
 def test_a_wheel_ships_the_grids_and_presets_and_finds_them_from_anywhere(tmp_path, monkeypatch):
     import subprocess
     import zipfile

@@ -44,6 +44,12 @@ def test_log_prob_sums_over_dimensions_and_stays_finite_where_tanh_saturates():
                for i in range(3)]
     torch.testing.assert_close(total, sum(per_dim))
     assert torch.isfinite(total).all()
+    # Where tanh saturates (u = 12.5: 1 - tanh^2 is 1e-11, lost in float32), the correction is still the exact
+    # one, log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2 u)), here in float64.
+    sigma = math.exp(-1.0)
+    saturated = (-0.5 * ((12.5 - 12.0) / sigma) ** 2 - math.log(sigma) - 0.5 * math.log(2 * math.pi)
+                 - 2 * (math.log(2) - 12.5 - math.log1p(math.exp(-25.0))))
+    assert per_dim[2].item() == pytest.approx(saturated, rel=1e-5)
     # By hand for the first dimension: log N(0.5; 0.1, e^-0.2) - log(1 - tanh(0.5)^2).
     sigma = math.exp(-0.2)
     by_hand = (-0.5 * ((0.5 - 0.1) / sigma) ** 2 - math.log(sigma) - 0.5 * math.log(2 * math.pi)

@@ -46,6 +46,7 @@ resources: {{cpus: 1, gpus: 0, memory_gb: 1}}
     return path
 
 
+@pytest.mark.slow
 def test_the_smoke_grid_runs_on_local_ray_and_a_relaunch_starts_nothing(tmp_path):
     runs = tmp_path / "runs"
     done = srl("sweep", "experiment=smoke", f"--runs-dir={runs}", "--progress-every=2")
@@ -91,6 +92,7 @@ def wait_for(condition, timeout, what):
     raise AssertionError(f"timed out waiting for {what}")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
 def test_a_worker_killed_mid_run_is_retried_and_the_run_resumes(tmp_path):
     grid = write_grid(tmp_path / "long.yaml", frames=4000)
@@ -114,6 +116,7 @@ def test_a_worker_killed_mid_run_is_retried_and_the_run_resumes(tmp_path):
     assert eval_frames(run.run_dir) == list(range(0, 4001, 500))  # every evaluation once, none lost
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_relaunched_completes_every_run_once(tmp_path):
     grid = write_grid(tmp_path / "two.yaml", frames=6000, seeds=(1, 2))
     runs = tmp_path / "runs"
@@ -150,11 +153,16 @@ def test_grid_files_with_bad_input_get_one_sentence(tmp_path):
     bad.write_text("axes:\n  seed: [1]\nresource: {cpus: 1}\n")
     with pytest.raises(UserError, match="unknown section 'resource'"):
         load_grid(str(bad))
+
+
+@pytest.mark.slow
+def test_an_unknown_grid_on_the_command_line_is_one_sentence():
     failed = srl("sweep", "experiment=no_such_grid")
     assert failed.returncode == 2 and failed.stderr.count("\n") == 1
     assert "no experiment grid 'no_such_grid'" in failed.stderr and "smoke" in failed.stderr
 
 
+@pytest.mark.slow
 def test_the_paper_grids_compose_with_their_variants_apart():
     fig12 = load_grid("fig12")
     assert len(fig12.runs) == 2 * 3 * 3 * 10 and fig12.resources.cpus == 1
@@ -168,6 +176,7 @@ def test_the_paper_grids_compose_with_their_variants_apart():
     assert len(load_grid("dmc").runs) == 4 * 4 * 3
 
 
+@pytest.mark.slow
 def test_the_learning_benchmarks_are_grids_of_their_own():
     sizes = {"objective_learning": 3 * 3, "gym_learning": 3 * 2 * 2 * 2, "fig12_cpu": 5 * 2 * 3 * 3, "bf16": 3 * 2}
     for name, size in sizes.items():

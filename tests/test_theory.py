@@ -170,7 +170,7 @@ def test_d_B_is_a_symmetric_fixed_point_with_zero_diagonal(family):
         assert slow.iterations > 1
 
 
-@pytest.mark.parametrize("method", ["howard", "iterate"])
+@pytest.mark.parametrize("method", ["howard", pytest.param("iterate", marks=pytest.mark.slow)])
 def test_d_W_with_constant_margin_is_mu_over_one_minus_gamma(method):
     rng = np.random.default_rng(8)
     chain = random_chain(rng, "sparse")
@@ -270,6 +270,7 @@ def test_report_flags_a_contradiction(monkeypatch, capsys):
     assert theory.report(n_mdps=2, n_states=4) == 0
 
 
+@pytest.mark.slow
 def test_cli_theory_check_prints_the_table_and_exits_0():
     script = Path(sys.executable).with_name("srl")
     command = [str(script)] if script.exists() else [sys.executable, "-m", "srl.cli"]

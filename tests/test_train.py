@@ -33,6 +33,7 @@ def srl(args, **kwargs):
                           text=True, timeout=600, **kwargs)
 
 
+@pytest.mark.slow
 def test_a_tiny_run_writes_its_files(tiny):
     run_dir = Trainer(load_config(tiny + ["save_video=true"]), quiet=True).run()
     train, evals = rows(run_dir / "train.csv"), rows(run_dir / "eval.csv")
@@ -50,12 +51,16 @@ def test_a_tiny_run_writes_its_files(tiny):
     assert {"torch", "mujoco", "dm_control"} <= set(info["packages"]) and info["git_revision"]
     assert info["render"] == {"fast_render": True, "msaa": False, "gl": os.environ["MUJOCO_GL"]}
     assert any((run_dir / "tb").iterdir())
-    assert (run_dir / "videos" / "eval_0.gif").stat().st_size > 1000
+    import imageio.v3 as iio
+
+    video = iio.imread(run_dir / "videos" / "eval_0.gif", index=None)  # the first evaluation episode at 256 px
+    assert video.shape[:3] == (51, 256, 256) and len({frame.tobytes() for frame in video}) > 1  # reset + 50 steps
     state = checkpoint.load(run_dir / "checkpoint.pt")
     assert state["counters"]["step"] == 300 and state["buffer"]["num_written"] == 306
     assert str(run_dir).endswith("cartpole_balance/drqv2/seed1")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("envs", [[], ["num_envs=2"]], ids=["one_env", "two_envs"])
 def test_a_killed_run_resumes_to_the_same_weights_and_logs(tiny, tmp_path, envs):
     reference = Trainer(load_config(tiny + envs + ["experiment=whole"]), quiet=True).run()
@@ -98,6 +103,7 @@ def _flatten(tree, prefix=""):
     return out
 
 
+@pytest.mark.slow
 def test_a_corrupted_checkpoint_is_one_sentence_and_is_kept(tiny, tmp_path):
     run_dir = Trainer(load_config(tiny + ["num_train_frames=200"]), quiet=True).run()
     path = run_dir / "checkpoint.pt"
@@ -110,6 +116,7 @@ def test_a_corrupted_checkpoint_is_one_sentence_and_is_kept(tiny, tmp_path):
     assert path.read_bytes() == data[: len(data) // 2]
 
 
+@pytest.mark.slow
 def test_a_pickled_object_in_a_checkpoint_is_not_executed(tiny, tmp_path):
     run_dir = Trainer(load_config(tiny + ["num_train_frames=200"]), quiet=True).run()
     marker = tmp_path / "pwned"
@@ -127,6 +134,7 @@ class _Exploit:
         return (open, (self.path, "w"))
 
 
+@pytest.mark.slow
 def test_a_non_finite_loss_stops_with_one_sentence_and_keeps_the_checkpoint(tiny):
     # Updates start after the frame-200 checkpoint; an absurd learning rate then blows the weights up.
     args = tiny + ["num_seed_frames=300", "lr=1e30", "num_train_frames=2000"]
@@ -139,6 +147,7 @@ def test_a_non_finite_loss_stops_with_one_sentence_and_keeps_the_checkpoint(tiny
     assert state["counters"]["step"] == 100 and state["agent"]["num_updates"] == 0
 
 
+@pytest.mark.slow
 def test_relaunching_with_other_settings_is_refused(tiny):
     Trainer(load_config(tiny + ["num_train_frames=200"]), quiet=True).run()
     result = srl(tiny + ["num_train_frames=200", "batch_size=16"])
@@ -153,6 +162,7 @@ def test_relaunching_with_other_settings_is_refused(tiny):
     assert again.returncode == 0 and os.stat(path).st_mtime_ns == written
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("obs", ["pixels", "states"])
 def test_seeded_runs_repeat_bit_for_bit(tiny, obs):
     overrides = tiny + [f"obs={obs}", "num_train_frames=300", "save_checkpoint=true"]
@@ -170,6 +180,7 @@ DIAGNOSTICS = {"srl": ("srl_loss", "latent_distance", "bisim_target", "bisim_mar
                        "dbc_transition_loss", "dbc_reward_loss")}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", ["srl", "dbc"])
 @pytest.mark.parametrize("obs", ["pixels", "states"])
 def test_objectives_train_on_dmc_and_log_their_diagnostics(tiny, agent, obs):
@@ -188,6 +199,7 @@ def test_objectives_train_on_dmc_and_log_their_diagnostics(tiny, agent, obs):
     assert {f"train/{c}" for c in DIAGNOSTICS[agent]} <= set(events.Tags()["scalars"])
 
 
+@pytest.mark.slow
 def test_an_srl_run_extended_from_its_checkpoint_equals_one_run_straight_through(tiny):
     overrides = tiny + ["agent=srl", "obs=states"]
     straight = Trainer(load_config(overrides + ["experiment=straight", "num_train_frames=400"]), quiet=True).run()
@@ -203,6 +215,7 @@ def test_an_srl_run_extended_from_its_checkpoint_equals_one_run_straight_through
     assert without_timing(rows(straight / "train.csv")) == without_timing(rows(extended / "train.csv"))
 
 
+@pytest.mark.slow
 def test_a_run_from_an_older_version_resumes_and_nested_keys_are_compared(tiny):
     overrides = tiny + ["agent=srl", "obs=states"]
     run_dir = Trainer(load_config(overrides + ["num_train_frames=200"]), quiet=True).run()
@@ -217,6 +230,7 @@ def test_a_run_from_an_older_version_resumes_and_nested_keys_are_compared(tiny):
     assert checkpoint.load(run_dir / "checkpoint.pt")["counters"]["step"] == 200
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task,column", [("metaworld/pick-place", "success_rate"), ("adroit/pen", "goal_held_rate")])
 def test_srl_trains_on_the_robotics_suites_and_logs_success(tiny, task, column):
     overrides = [o for o in tiny if not o.startswith("task=")] + [f"task={task}", "agent=srl",
@@ -265,6 +279,7 @@ def test_an_adroit_run_from_before_the_reward_rescale_is_not_resumed(tmp_path):
         Trainer(cfg, quiet=True)._check_run_dir()
 
 
+@pytest.mark.slow
 def test_a_trainer_handed_its_parts_runs_as_one_that_builds_them(tiny):
     """The parts (environments, agent, replay) built outside the trainer, or swapped for a user's own, give the
     run a trainer that builds them itself makes, row for row."""

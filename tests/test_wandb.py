@@ -80,6 +80,7 @@ def offline(tmp_path, monkeypatch):
     torch.set_num_threads(threads)
 
 
+@pytest.mark.slow
 def test_a_run_logs_its_config_and_curves_to_wandb_and_resumes_the_same_run(tmp_path, offline):
     pytest.importorskip("wandb")
     args = TINY + [f"runs_dir={tmp_path / 'runs'}"]
