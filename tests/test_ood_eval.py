@@ -46,12 +46,17 @@ def test_pixels_evaluate_out_of_distribution_on_another_background(tiny):
     trainer = Trainer(load_config(tiny + ["background=shapes", "ood_eval=eval_background=noise",
                                           "num_train_frames=200"]), quiet=True)
     trainer._build()
-    # The evaluation env shows flat-coloured shapes behind the scene; the out-of-distribution one uniform noise
-    # (std 74), on the same initial state.
+    # The evaluation env shows flat-coloured shapes behind the scene, the out-of-distribution one fresh noise in
+    # every pixel, on the same initial state: neighbouring background pixels repeat in the one, almost never in
+    # the other.
     (shapes, _), (noise, _) = trainer.eval_env.reset(), trainer.ood_env.reset()
     mask = behind_the_scene(trainer.eval_env)
     assert np.array_equal(mask, behind_the_scene(trainer.ood_env)) and np.array_equal(shapes[:, ~mask], noise[:, ~mask])
-    assert noise[:, mask].std() > 60 and shapes[:, mask].std() < 50
+    def repeats(frame):
+        pixels = frame[:, mask].astype(int)
+        return float(np.mean(np.all(pixels[:, 1:] == pixels[:, :-1], axis=0)))
+
+    assert repeats(shapes) > 0.5 and repeats(noise) < 0.05
     evals = rows(trainer.run() / "eval.csv")
     assert [int(r["frame"]) for r in evals] == [0, 200]
     assert all(float(r["ood_episode_length"]) == 100 and r["ood_episode_reward"] for r in evals)
