@@ -119,7 +119,7 @@ def test_the_temperature_moves_towards_the_target_entropy():
     assert wide.alpha.item() < before
 
 
-def sac_update_by_hand(twin, b, step):
+def sac_update_by_hand(twin, b, step_count):
     """The encoder's steps of one SAC update with an objective, written out (the module docstring of sac.py): the
     critic's loss on E(s_t), with the objective's summed into its backward (srl), or the objective's own step on
     the stepped encoder by its own Adam after it (dbc, kemertas). Returns the objective's metrics."""
@@ -131,26 +131,22 @@ def sac_update_by_hand(twin, b, step):
     q1, q2 = twin.critic(z, b.action)
     critic = F.mse_loss(q1, target) + F.mse_loss(q2, target)
     objective = twin.objectives[0]
-    adams = [twin.encoder_opt, twin.critic_opt]
-    if objective.encoder_step == "summed":
-        loss, metrics = objective.loss(twin, Encoded(h=z, trunk=z, pre_tanh=z), b, step)
-        steps = [(adams + [twin.objective_opt], critic + loss)]
-    else:
-        steps = [(adams, critic)]
-    for optimizers, total in steps:
+
+    def step(optimizers, loss):
         for adam in optimizers:
-            adam.zero_grad(set_to_none=True)
-        total.backward()
-        for adam in optimizers:
-            adam.step()
-    if objective.encoder_step == "after":
-        z = twin.encoder(b.obs)
-        loss, metrics = objective.loss(twin, Encoded(h=z, trunk=z, pre_tanh=z), b, step)
-        for adam in (twin.representation_opt, twin.objective_opt):
             adam.zero_grad(set_to_none=True)
         loss.backward()
-        for adam in (twin.representation_opt, twin.objective_opt):
+        for adam in optimizers:
             adam.step()
+
+    if objective.encoder_step == "summed":
+        loss, metrics = objective.loss(twin, Encoded(h=z, trunk=z, pre_tanh=z), b, step_count)
+        step([twin.encoder_opt, twin.critic_opt, twin.objective_opt], critic + loss)
+    else:
+        step([twin.encoder_opt, twin.critic_opt], critic)
+        z = twin.encoder(b.obs)
+        loss, metrics = objective.loss(twin, Encoded(h=z, trunk=z, pre_tanh=z), b, step_count)
+        step([twin.representation_opt, twin.objective_opt], loss)
     return metrics
 
 
