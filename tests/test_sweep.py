@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from srl.errors import UserError
-from srl.sweep.grid import load_grid
+from srl.sweep.grid import load_grid, parse_only
 
 pytest.importorskip("ray")
 
@@ -196,3 +196,29 @@ def test_the_learning_benchmarks_are_grids_of_their_own():
     assert {r.cfg.background for r in pixels.runs} == {"none", "shapes"}
     precisions = {r.cfg.precision for r in load_grid("bf16").runs}
     assert precisions == {"fp32", "bf16"}
+
+
+@pytest.mark.slow
+def test_a_slice_of_a_grid_has_the_runs_and_directories_it_has_in_the_whole(tmp_path):
+    grid = tmp_path / "sliced.yaml"
+    grid.write_text(f"""axes:
+  seed: [1, 2, 3]
+  setting:
+    short: [num_train_frames=1000]
+    long: [num_train_frames=2000]
+  agent: [drqv2, srl, dbc]
+overrides: [task=dmc/cartpole_swingup, {', '.join(TINY_STATES)}]
+""")
+    whole = {run.run_dir: run.cfg for run in load_grid(str(grid)).runs}
+    part = load_grid(str(grid), only=parse_only(["seed=2,3", "setting=long", "agent=dbc", "agent=srl"])).runs
+    assert len(whole) == 18 and len(part) == 2 * 1 * 2
+    assert {(r.cfg.seed, r.cfg.num_train_frames, r.cfg.agent.name) for r in part} == {
+        (s, 2000, a) for s in (2, 3) for a in ("srl", "dbc")}
+    for run in part:  # the same directory and configuration as in the whole grid
+        assert run.run_dir in whole and whole[run.run_dir] == run.cfg
+    with pytest.raises(UserError, match="has no axis 'task'; its axes are seed, setting, agent"):
+        load_grid(str(grid), only=parse_only(["task=dmc/walker_walk"]))
+    with pytest.raises(UserError, match="axis 'setting' .* has no entry 'medium'; its entries are short, long"):
+        load_grid(str(grid), only=parse_only(["setting=medium"]))
+    with pytest.raises(UserError, match="is not AXIS=VALUE"):
+        parse_only(["seed"])

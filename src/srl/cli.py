@@ -72,6 +72,9 @@ def main(argv=None):
     sweep.add_argument("--dry-run", action="store_true", help="list the runs and what each would do")
     sweep.add_argument("--retries", type=int, default=3, help="retries of a run whose process dies (default 3)")
     sweep.add_argument("--runs-dir", default="runs", help="where the grid's runs go (default runs)")
+    sweep.add_argument("--only", action="append", default=[], metavar="AXIS=VALUE[,VALUE]",
+                       help="run a slice of the grid: the named entries of one axis (a value, or a mapping "
+                            "axis's label); repeatable, e.g. --only seed=2 --only agent=srl,dbc")
     sweep.add_argument("--progress-every", type=float, default=30.0, help="seconds between progress lines")
     commands.add_parser("keys", help="print the reference of every config key (docs/config-keys.md), from the schema")
     doctor = commands.add_parser("doctor", help="render one frame per installed suite (and dmc's backgrounds as "
@@ -231,7 +234,7 @@ def _probe(args):
 
 
 def _sweep(args):
-    from srl.sweep.grid import load_grid
+    from srl.sweep.grid import load_grid, parse_only
     from srl.sweep.runner import describe, sweep
 
     names = [o.partition("=")[2] for o in args.overrides if o.startswith("experiment=")]
@@ -240,7 +243,7 @@ def _sweep(args):
     if args.retries < 0 or args.progress_every <= 0:
         raise UserError("--retries must be zero or more and --progress-every positive")
     extra = [o for o in args.overrides if not o.startswith("experiment=")]
-    grid = load_grid(names[0], args.runs_dir, extra)
+    grid = load_grid(names[0], args.runs_dir, extra, parse_only(args.only))
     if args.dry_run:
         print(describe(grid))
         return 0

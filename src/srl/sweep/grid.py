@@ -11,6 +11,11 @@
     overrides: [backbone=sac]              # every run
     resources: {cpus: 1, gpus: 0, memory_gb: 4}   # per run, what Ray reserves
 
+``srl sweep experiment=<grid> --only seed=2 --only setting=pendulum,cartpole`` runs a slice of the grid: each
+``--only`` keeps the named entries of one axis (a list axis by value, a mapping axis by label). A slice's runs
+have the directories they have in the whole grid, so a grid run slice by slice (a session at a time, one machine
+each) ends the same as one run whole.
+
 Run directories: ``<runs_dir>/<grid>/<task>/<agent>/seed<k>`` when the only axes are task, agent and seed (the
 grid is the experiment); otherwise ``<runs_dir>/<grid>/<variant>/<task>/<agent>/seed<k>``, where the variant joins
 the labels of the other axes (``noise_dims1_kemertas_nonorm``). Two runs never share a directory, and
@@ -105,8 +110,40 @@ def _axis(name, values, where):
     return [(_label(name, v), [f"{name}={v}"]) for v in values]
 
 
-def load_grid(name, runs_dir="runs", extra=()):
-    """The grid and its runs, each configuration composed and checked before anything starts."""
+def _entry_name(overrides, label, mapping):
+    """What ``--only`` calls an axis entry: a mapping axis's label, a list axis's value."""
+    return label if mapping else overrides[0].partition("=")[2]
+
+
+def parse_only(texts):
+    """``["seed=2,3", "agent=srl"]`` -> ``{"seed": {"2", "3"}, "agent": {"srl"}}``."""
+    only = {}
+    for text in texts:
+        axis, sep, names = text.partition("=")
+        if not sep or not axis or not names:
+            raise UserError(f"--only {text!r} is not AXIS=VALUE[,VALUE...], e.g. --only seed=2 --only agent=srl,dbc")
+        only.setdefault(axis, set()).update(n for n in names.split(",") if n)
+    return only
+
+
+def _slice(axes, raw_axes, only, where):
+    """The axes narrowed to the entries ``only`` names; one sentence for an axis or entry the grid lacks."""
+    for axis, names in only.items():
+        if axis not in axes:
+            raise UserError(f"--only {axis}=...: {where} has no axis {axis!r}; its axes are {', '.join(axes)}")
+        mapping = isinstance(raw_axes[axis], dict)
+        known = [_entry_name(bundle, label, mapping) for label, bundle in axes[axis]]
+        missing = sorted(names - set(known))
+        if missing:
+            raise UserError(f"--only {axis}={missing[0]}: axis {axis!r} of {where} has no entry {missing[0]!r}; "
+                            f"its entries are {', '.join(known)}")
+        axes[axis] = [(label, bundle) for (label, bundle), name in zip(axes[axis], known) if name in names]
+    return axes
+
+
+def load_grid(name, runs_dir="runs", extra=(), only=None):
+    """The grid and its runs (those ``only`` keeps: axis -> entry names), each configuration composed and checked
+    before anything starts."""
     path = find_grid(name)
     try:
         raw = OmegaConf.to_container(OmegaConf.load(path))
@@ -120,6 +157,7 @@ def load_grid(name, runs_dir="runs", extra=()):
     if not raw or not raw.get("axes"):
         raise UserError(f"{where}: a grid needs an 'axes' section")
     axes = {axis: _axis(axis, values, where) for axis, values in raw["axes"].items()}
+    axes = _slice(axes, raw["axes"], only or {}, where)
     try:
         resources = Resources(**(raw.get("resources") or {}))
     except TypeError:
