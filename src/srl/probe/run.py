@@ -203,37 +203,57 @@ def write(results, out):
     return out / "probe.json"
 
 
+def _facet(method, task):
+    """(panel, agent) of a method: ``pendulum_noise_dims2/srl_sac`` on a task -> ((task, variant), ``srl_sac``)."""
+    variant, _, agent = method.rpartition("/")
+    return (task, variant), agent
+
+
 def plot(results, path, over_training=False):
-    """Bars of the latent's figures per method (mean ± std over seeds), a panel per metric and a group per task;
-    with ``over_training`` a curve per method over the kept frames."""
+    """A row of panels per metric of the latent and a column per task and variant (a sweep's ``<variant>/<agent>``
+    methods), a colour per agent throughout: bars (mean ± std over seeds), or with ``over_training`` a curve per
+    agent over the kept frames."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     shown = [m for m in METRICS if any(r.figures["latent"].get(m) is not None for r in results)]
-    fig, axes = plt.subplots(1, len(shown), figsize=(3.6 * len(shown), 3.4), squeeze=False)
-    methods = sorted({(r.method, r.task) for r in results})
-    for ax, metric in zip(axes[0], shown):
-        if over_training:
-            for i, (method, task) in enumerate(methods):
-                by_frame = {}
-                for r in results:
-                    if (r.method, r.task) == (method, task) and r.figures["latent"].get(metric) is not None:
-                        by_frame.setdefault(r.frame, []).append(r.figures["latent"][metric])
-                frames = sorted(by_frame)
-                ax.plot(frames, [np.mean(by_frame[f]) for f in frames], color=f"C{i % 10}", label=f"{method} {task}")
-            ax.set_xlabel("frames")
-        else:
-            summary = by_method(results)
-            for i, key in enumerate(methods):
-                value = summary[key]["latent"].get(metric)
-                if value is not None:
-                    ax.bar(i, value[0], yerr=value[1], color=f"C{i % 10}", label=f"{key[0]} {key[1]}")
-            ax.set_xticks([])
-        ax.set_title(metric, fontsize="medium")
-    axes[0][0].legend(fontsize="x-small")
-    fig.tight_layout()
+    keys = sorted({(r.method, r.task) for r in results})
+    panels = sorted({_facet(*key)[0] for key in keys})
+    agents = sorted({_facet(*key)[1] for key in keys})
+    colour = {agent: f"C{i % 10}" for i, agent in enumerate(agents)}
+    fig, axes = plt.subplots(len(shown), len(panels), figsize=(2.8 * len(panels) + 1.5, 2.2 * len(shown)),
+                             squeeze=False, sharex=over_training, sharey="row")
+    summary = by_method(results)
+    for col, panel in enumerate(panels):
+        members = [key for key in keys if _facet(*key)[0] == panel]
+        for row, metric in enumerate(shown):
+            ax = axes[row][col]
+            for key in members:
+                agent = _facet(*key)[1]
+                if over_training:
+                    by_frame = {}
+                    for r in results:
+                        if (r.method, r.task) == key and r.figures["latent"].get(metric) is not None:
+                            by_frame.setdefault(r.frame, []).append(r.figures["latent"][metric])
+                    frames = sorted(by_frame)
+                    ax.plot(frames, [np.mean(by_frame[f]) for f in frames], color=colour[agent], label=agent)
+                else:
+                    value = summary[key]["latent"].get(metric)
+                    if value is not None:
+                        ax.bar(agents.index(agent), value[0], yerr=value[1], color=colour[agent], label=agent)
+            if not over_training:
+                ax.set_xticks([])
+            elif row == len(shown) - 1:
+                ax.set_xlabel("frames")
+            if col == 0:
+                ax.set_ylabel(metric, fontsize="small")
+            if row == 0:
+                ax.set_title("\n".join(part for part in reversed(panel) if part), fontsize="small")
+    handles = {label: h for ax in axes.flat for h, label in zip(*ax.get_legend_handles_labels())}
+    fig.legend(handles.values(), handles.keys(), loc="center right", fontsize="small")
+    fig.tight_layout(rect=(0, 0, 1 - 1.4 / fig.get_figwidth(), 1))
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
