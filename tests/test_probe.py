@@ -123,3 +123,33 @@ def test_probe_on_pixels_reduces_the_wide_encoder_output(tmp_path):
     row = json.loads((tmp_path / "px" / "probe.json").read_text())[0]
     assert row["encoder"]["pca"] and row["encoder"]["dims"] == 40  # 40 states leave at most 40 components
     assert row["latent"]["leakage_r2"] is None and row["latent"]["dims"] == 8
+
+
+def _saved_rows(path, seed, rank):
+    figures = {"dims": 50, "task_r2": 0.5 + 0.1 * seed, "leakage_r2": None, "effective_rank": rank, "spread": 1.0,
+               "saturation": None, "state_alignment": 0.5, "value_alignment": 0.25}
+    rows = [{"run": f"runs/gone/{method}/seed{seed}", "method": method, "task": "gym/continuous_cartpole",
+             "seed": seed, "frame": frame, "encoder": {**figures, "pca": False}, "latent": figures}
+            for method in ("srl", "dbc") for frame in (0, 8000)]
+    path.write_text(json.dumps(rows))
+    return path
+
+
+@pytest.mark.slow
+def test_probe_json_of_slices_probed_apart_join_in_one_table(tmp_path, capsys):
+    from srl.cli import main
+
+    first, second = _saved_rows(tmp_path / "seed1.json", 1, 2.0), _saved_rows(tmp_path / "seed2.json", 2, 4.0)
+    assert main(["probe", str(first), str(second), "--out", str(tmp_path / "joined")]) == 0
+    out = capsys.readouterr().out
+    # per method: both seeds' final rows, mean ± population std of (0.6, 0.7) and of (2, 4)
+    assert "| srl | gym/continuous_cartpole | 2 | 0.650 ± 0.050 | - | 3.000 ± 1.000 |" in out
+    joined = json.loads((tmp_path / "joined/probe.json").read_text())
+    assert len(joined) == 8 and (tmp_path / "joined/probe.png").is_file()
+    assert not (tmp_path / "runs").exists()  # nothing written beside runs that are not on disk
+    inside = _saved_rows(tmp_path / "probe.json", 1, 2.0)
+    for args, says in (([str(first)], "needs --out DIR"), ([str(inside), "--out", str(tmp_path)], "would overwrite"),
+                       ([str(tmp_path / "nothing.json"), "--out", str(tmp_path / "o")], "is not a probe.json")):
+        assert main(["probe", *args]) == 2
+        err = capsys.readouterr().err
+        assert says in err and err.count("\n") == 1

@@ -59,12 +59,14 @@ def main(argv=None):
     heat.add_argument("--out", help="image path (default: <first run>/heatmap.png)")
     probe = commands.add_parser("probe", help="what each run's representation knows of the true state: task "
                                 "information, distractor leakage, collapse, metric alignment")
-    probe.add_argument("runs", nargs="+", help="finished run directories, or directories of runs (a sweep's)")
+    probe.add_argument("runs", nargs="+", help="finished run directories, or directories of runs (a sweep's); "
+                       "a probe.json that srl probe wrote adds its rows unprobed (slices probed apart, one table)")
     probe.add_argument("--states", type=int, default=1000, help="probe states per task, pooled over its runs "
                        "(default 1000)")
     probe.add_argument("--over-training", action="store_true", help="probe every weights/frame_<k>.pt the runs kept "
                        "(keep_weights_every_frames) and draw the figures over training")
-    probe.add_argument("--out", help="where probe.json and the figure go (default: the first directory given)")
+    probe.add_argument("--out", help="where probe.json and the figure go (default: the first directory given; "
+                       "needed with probe.json inputs)")
     sweep = commands.add_parser("sweep", help="run an experiment grid as Ray tasks, locally or on a cluster")
     sweep.add_argument("overrides", nargs="+", help="experiment=<grid> (one of srl's grids, experiments/<grid>.yaml of the working directory, or a path), then "
                        "key=value overrides for every run")
@@ -221,11 +223,19 @@ def _probe(args):
         import sklearn  # noqa: F401
     except ImportError:
         raise UserError('srl probe needs scikit-learn: pip install -e ".[probe]"') from None
-    from srl.probe.run import plot, probe, table, write
+    from srl.probe.run import plot, probe, read_rows, table, write
 
-    results = probe(args.runs, args.states, args.over_training)
+    saved = [path for path in args.runs if path.endswith(".json")]
+    runs = [path for path in args.runs if not path.endswith(".json")]
+    if saved and not args.out:
+        raise UserError("srl probe with probe.json files needs --out DIR: where the joined probe.json and figure go")
+    if any(Path(path).resolve() == (Path(args.out or ".") / "probe.json").resolve() for path in saved):
+        raise UserError(f"--out {args.out} would overwrite the probe.json it reads: give another directory")
+    results = [row for path in saved for row in read_rows(path)]
+    if runs:
+        results += probe(runs, args.states, args.over_training)
     print(table(results), end="")
-    out = Path(args.out) if args.out else Path(args.runs[0])
+    out = Path(args.out) if args.out else Path(runs[0])
     print(f"figures: {write(results, out)}")
     if len({(r.method, r.task) for r in results}) > 1 or args.over_training:
         name = "probe_over_training.png" if args.over_training else "probe.png"

@@ -145,6 +145,18 @@ def probe(paths, count=1000, over_training=False):
     return results
 
 
+def read_rows(path):
+    """The rows of a probe.json that ``srl probe`` wrote, as [Probed]: so that figures probed in several sittings
+    (a grid run a slice at a time) make one table and figure without their runs on disk."""
+    try:
+        rows = json.loads(Path(path).read_text())
+        return [Probed(Path(r["run"]), r["method"], r["task"], int(r["seed"]), int(r["frame"]),
+                       {"encoder": r["encoder"], "latent": r["latent"]}) for r in rows]
+    except (OSError, ValueError, TypeError, KeyError) as error:
+        raise UserError(f"{path} is not a probe.json that srl probe wrote ({type(error).__name__}: {error}): "
+                        "pass run directories or such files") from None
+
+
 def by_method(results):
     """{(method, task, frame or None): {"encoder"/"latent": {metric: (mean, std, seeds)}}}, means over seeds."""
     groups = {}
@@ -191,13 +203,13 @@ def table(results):
 
 
 def write(results, out):
-    """probe.json beside each run (its latest figures) and ``out``/probe.json with every row."""
+    """probe.json beside each run still on disk (its latest figures) and ``out``/probe.json with every row."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = [{"run": str(r.run), "method": r.method, "task": r.task, "seed": r.seed, "frame": r.frame, **r.figures}
             for r in results]
     for r, row in zip(results, rows):
-        if r.frame == max(s.frame for s in results if s.run == r.run):
+        if r.frame == max(s.frame for s in results if s.run == r.run) and Path(r.run).is_dir():
             (Path(r.run) / "probe.json").write_text(json.dumps(row, indent=1))
     (out / "probe.json").write_text(json.dumps(rows, indent=1))
     return out / "probe.json"
