@@ -76,8 +76,12 @@ def test_gym_true_state_is_the_task_state_and_the_distractors_the_extra_dimensio
     cfg = load_config(["task=gym/sparse_pendulum"])
     env = make_env(cfg, 0, evaluation=True)
     obs, _ = env.reset()
-    theta, speed = env.true_state()["state"]
-    assert np.allclose(obs, [np.cos(theta), np.sin(theta), speed], atol=1e-6)
+    for _ in range(60):  # full torque one way: the pendulum spins and its angle winds past pi
+        obs, *_ = env.step(np.full(1, 2.0, dtype=np.float32))
+    theta, speed = env.task.state
+    assert abs(theta) > np.pi  # so the probe's angle must be the point on the circle, not theta
+    assert np.allclose(env.true_state()["state"], [np.cos(theta), np.sin(theta), speed], atol=1e-6)
+    assert np.allclose(obs, env.true_state()["state"], atol=1e-6)
     assert env.true_state()["distractors"] is None
 
 

@@ -91,6 +91,10 @@ class ContinuousCartpole(gym.Env):
         self._terminated = self._terminated or terminated
         return self.state.copy(), reward, bool(terminated), False, {}
 
+    def probe_state(self):
+        """The true state for probes: as it is (theta stays within 12 deg, so nothing wraps)."""
+        return self.state.copy()
+
 
 def angle_normalize(theta):
     """The angle in [-pi, pi): ``((theta + pi) mod 2 pi) - pi``."""
@@ -141,6 +145,12 @@ class SparsePendulum(gym.Env):
     def _observe(self):
         theta, theta_dot = self.state
         return np.array([math.cos(theta), math.sin(theta), theta_dot])
+
+    def probe_state(self):
+        """The true state for probes: the angle as its point on the circle, ``(cos theta, sin theta, theta_dot)``.
+        Theta itself winds without bound as the pendulum spins, which no linear probe can follow; measured raw, the
+        observation itself decoded it with R^2 0.86."""
+        return self._observe()
 
 
 TASKS = {"continuous_cartpole": ContinuousCartpole, "sparse_pendulum": SparsePendulum}
@@ -209,9 +219,9 @@ class GymSparseEnv(gym.Env):
         return obs.astype(np.float32), float(reward), bool(terminated), bool(truncated), {}
 
     def true_state(self):
-        """The task's own state (cartpole's x, x_dot, theta, theta_dot; the pendulum's theta, theta_dot) and the
-        distractor values of the last observation (or None)."""
-        return {"state": np.array(self.task.state, dtype=np.float64),
+        """The task's own state (cartpole's x, x_dot, theta, theta_dot; the pendulum's cos theta, sin theta,
+        theta_dot) and the distractor values of the last observation (or None)."""
+        return {"state": np.asarray(self.task.probe_state(), dtype=np.float64),
                 "distractors": None if self._noise is None else self._noise.latest.copy()}
 
     # --- reproducible resume ---
