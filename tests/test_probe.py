@@ -132,9 +132,10 @@ def test_probe_on_pixels_reduces_the_wide_encoder_output(tmp_path):
 def _saved_rows(path, seed, rank):
     figures = {"dims": 50, "task_r2": 0.5 + 0.1 * seed, "leakage_r2": None, "effective_rank": rank, "spread": 1.0,
                "saturation": None, "state_alignment": 0.5, "value_alignment": 0.25}
+    untrained = {**figures, "task_r2": 0.0, "effective_rank": 50.0}  # frame 0: in no per-method figure
     rows = [{"run": f"runs/gone/{method}/seed{seed}", "method": method, "task": "gym/continuous_cartpole",
-             "seed": seed, "frame": frame, "encoder": {**figures, "pca": False}, "latent": figures}
-            for method in ("srl", "dbc") for frame in (0, 8000)]
+             "seed": seed, "frame": frame, "encoder": {**f, "pca": False}, "latent": f}
+            for method in ("srl", "dbc") for frame, f in ((0, untrained), (8000, figures))]
     path.write_text(json.dumps(rows))
     return path
 
@@ -146,7 +147,7 @@ def test_probe_json_of_slices_probed_apart_join_in_one_table(tmp_path, capsys):
     first, second = _saved_rows(tmp_path / "seed1.json", 1, 2.0), _saved_rows(tmp_path / "seed2.json", 2, 4.0)
     assert main(["probe", str(first), str(second), "--out", str(tmp_path / "joined")]) == 0
     out = capsys.readouterr().out
-    # per method: both seeds' final rows, mean ± population std of (0.6, 0.7) and of (2, 4)
+    # per method: both seeds' final rows only, mean ± population std of (0.6, 0.7) and of (2, 4)
     assert "| srl | gym/continuous_cartpole | 2 | 0.650 ± 0.050 | - | 3.000 ± 1.000 |" in out
     joined = json.loads((tmp_path / "joined/probe.json").read_text())
     assert len(joined) == 8 and (tmp_path / "joined/probe.png").is_file()

@@ -157,6 +157,14 @@ def read_rows(path):
                         "pass run directories or such files") from None
 
 
+def final_rows(results):
+    """Each run's row at its latest frame (rows probed over training hold every kept frame)."""
+    last = {}
+    for r in results:
+        last[r.run] = max(last.get(r.run, r.frame), r.frame)
+    return [r for r in results if r.frame == last[r.run]]
+
+
 def by_method(results):
     """{(method, task, frame or None): {"encoder"/"latent": {metric: (mean, std, seeds)}}}, means over seeds."""
     groups = {}
@@ -191,8 +199,7 @@ def table(results):
              *rows, "", "Per method, mean ± std over seeds:", ""]
     head = ["method", "task", "seeds", *(f"z {m}" for m in METRICS), "h task_r2", "h leakage_r2"]
     lines += ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
-    final = [r for r in results if r.frame == max(s.frame for s in results if s.run == r.run)]
-    for (method, task), parts in sorted(by_method(final).items()):
+    for (method, task), parts in sorted(by_method(final_rows(results)).items()):
         def stat(part, metric):
             value = parts[part].get(metric)
             return "-" if value is None else f"{value[0]:.3f} ± {value[1]:.3f}"
@@ -208,8 +215,9 @@ def write(results, out):
     out.mkdir(parents=True, exist_ok=True)
     rows = [{"run": str(r.run), "method": r.method, "task": r.task, "seed": r.seed, "frame": r.frame, **r.figures}
             for r in results]
+    final = {id(r) for r in final_rows(results)}
     for r, row in zip(results, rows):
-        if r.frame == max(s.frame for s in results if s.run == r.run) and Path(r.run).is_dir():
+        if id(r) in final and Path(r.run).is_dir():
             (Path(r.run) / "probe.json").write_text(json.dumps(row, indent=1))
     (out / "probe.json").write_text(json.dumps(rows, indent=1))
     return out / "probe.json"
@@ -237,7 +245,7 @@ def plot(results, path, over_training=False):
     colour = {agent: f"C{i % 10}" for i, agent in enumerate(agents)}
     fig, axes = plt.subplots(len(shown), len(panels), figsize=(2.8 * len(panels) + 1.5, 2.2 * len(shown)),
                              squeeze=False, sharex=over_training, sharey="row")
-    summary = by_method(results)
+    summary = by_method(final_rows(results))
     for col, panel in enumerate(panels):
         members = [key for key in keys if _facet(*key)[0] == panel]
         for row, metric in enumerate(shown):
