@@ -85,14 +85,15 @@ def test_gym_true_state_is_the_task_state_and_the_distractors_the_extra_dimensio
     assert env.true_state()["distractors"] is None
 
 
-def test_dmc_true_state_is_the_physics_qpos_and_qvel():
+def test_dmc_true_state_is_the_physics_qpos_and_qvel_with_free_hinges_on_the_circle():
     cfg = load_config(["task=dmc/cartpole_swingup", "obs=states", "noise_dims=2"])
     env = make_env(cfg, 0, evaluation=True)
     obs, _ = env.reset()
     obs, *_ = env.step(np.ones(1, dtype=np.float32))
     physics = env._env.physics
     truth = env.true_state()
-    assert np.array_equal(truth["state"], np.concatenate([physics.data.qpos, physics.data.qvel]))
+    (x, theta), velocities = physics.data.qpos, physics.data.qvel  # the cart's slider has a range, the pole not
+    assert np.allclose(truth["state"], [x, np.cos(theta), np.sin(theta), *velocities], atol=1e-12)
     assert np.allclose(obs[-5:], truth["distractors"], atol=1e-6)  # cartpole's 5 state numbers, doubled
     assert np.allclose(obs[[0, 3]], [physics.data.qpos[0], physics.data.qvel[0]], atol=1e-6)  # cart position, speed
 

@@ -39,6 +39,20 @@ def is_known(name):
     return (domain, task) in suite.ALL_TASKS or f"{name}_vision" in manipulation.ALL
 
 
+
+QPOS_WIDTH = {0: 7, 1: 4, 2: 1, 3: 1}  # mjtJoint: free, ball, slide, hinge
+HINGE = 3
+
+
+def circle_qpos(physics):
+    """qpos in pieces, joint by joint, an unlimited hinge's angle as (cos, sin)."""
+    model, qpos = physics.model, physics.data.qpos
+    for joint in range(model.njnt):
+        kind, start = int(model.jnt_type[joint]), int(model.jnt_qposadr[joint])
+        angle = qpos[start:start + QPOS_WIDTH[kind]]
+        free_hinge = kind == HINGE and not model.jnt_limited[joint]
+        yield np.concatenate([np.cos(angle), np.sin(angle)]) if free_hinge else angle
+
 class DMCEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"]}
 
@@ -148,9 +162,11 @@ class DMCEnv(gym.Env):
         self._env.close()
 
     def true_state(self):
-        """The simulator's state (qpos, qvel) and the distractor values of the last observation (or None)."""
-        data = self._env.physics.data
-        return {"state": np.concatenate([data.qpos, data.qvel]).astype(np.float64),
+        """The simulator's state (qpos, qvel) and the distractor values of the last observation (or None); each
+        hinge without a range (the cartpole's pole, the walker's torso) as the cosine and sine of its angle, which
+        winds without bound as the body spins round and which no linear probe could follow."""
+        physics = self._env.physics
+        return {"state": np.concatenate([*circle_qpos(physics), physics.data.qvel]).astype(np.float64),
                 "distractors": None if self._noise is None else self._noise.latest.copy()}
 
     # --- reproducible resume ---
