@@ -5,9 +5,11 @@ sweep interrupted and relaunched ends with complete, duplicate-free logs; grid f
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -46,10 +48,23 @@ resources: {{cpus: 1, gpus: 0, memory_gb: 1}}
     return path
 
 
+@pytest.fixture
+def stale_ray_address_env():
+    """An environment whose Ray address file names a head that is gone, as a `ray start --head` killed without
+    `ray stop` leaves it: a sweep without --address must still start its own instance, not wait on the dead one
+    (CI once spent 12 minutes a test doing that)."""
+    temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short, as Ray's socket paths must fit in 107 bytes
+    os.mkdir(os.path.join(temp, "ray"))
+    Path(temp, "ray", "ray_current_cluster").write_text("127.0.0.1:9\n")
+    yield {key: value for key, value in os.environ.items() if key != "RAY_ADDRESS"} | {"RAY_TMPDIR": temp}
+    shutil.rmtree(temp, ignore_errors=True)
+
+
 @pytest.mark.slow
-def test_the_smoke_grid_runs_on_local_ray_and_a_relaunch_starts_nothing(tmp_path):
+def test_the_smoke_grid_runs_on_local_ray_and_a_relaunch_starts_nothing(tmp_path, stale_ray_address_env):
     runs = tmp_path / "runs"
-    done = srl("sweep", "experiment=smoke", f"--runs-dir={runs}", "--progress-every=2")
+    done = srl("sweep", "experiment=smoke", f"--runs-dir={runs}", "--progress-every=2", env=stale_ray_address_env,
+               timeout=900)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "2 of 2 runs to go on Ray" in done.stdout and "2 done, 0 running, 0 queued, 0 failed" in done.stdout
     grid = load_grid("smoke", runs)

@@ -70,7 +70,9 @@ def main(argv=None):
     sweep = commands.add_parser("sweep", help="run an experiment grid as Ray tasks, locally or on a cluster")
     sweep.add_argument("overrides", nargs="+", help="experiment=<grid> (one of srl's grids, experiments/<grid>.yaml of the working directory, or a path), then "
                        "key=value overrides for every run")
-    sweep.add_argument("--address", help="join a Ray cluster: auto or host:port (default: a local instance)")
+    sweep.add_argument("--address", default=os.environ.get("RAY_ADDRESS") or None,
+                       help="join a Ray cluster: auto or host:port (default: $RAY_ADDRESS, as `ray job submit` "
+                            "sets it, else a private local instance)")
     sweep.add_argument("--dry-run", action="store_true", help="list the runs and what each would do")
     sweep.add_argument("--retries", type=int, default=3, help="retries of a run whose process dies (default 3)")
     sweep.add_argument("--runs-dir", default="runs", help="where the grid's runs go (default runs)")

@@ -106,7 +106,9 @@ def sweep(grid, address=None, retries=3, progress_every=30.0, say=print):
     else:  # a private instance on this machine, reachable from nowhere else
         # Ray starts workers at niceness 15, which starves training next to any other work; runs are the work.
         os.environ.setdefault("RAY_worker_niceness", "0")
-        ray.init(_node_ip_address="127.0.0.1", include_dashboard=False, log_to_driver=False)
+        # "local", not None: None joins whatever cluster /tmp/ray/ray_current_cluster names, and a head that died
+        # without `ray stop` leaves that file behind, so the sweep would wait minutes on a dead address.
+        ray.init(address="local", _node_ip_address="127.0.0.1", include_dashboard=False, log_to_driver=False)
     res = grid.resources
     remote = ray.remote(train_process).options(
         num_cpus=res.cpus, num_gpus=res.gpus, memory=int(res.memory_gb * 2**30) or None,
