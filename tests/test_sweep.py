@@ -133,6 +133,7 @@ def test_a_worker_killed_mid_run_is_retried_and_the_run_resumes(tmp_path):
 
 @pytest.mark.slow
 def test_an_interrupted_sweep_relaunched_completes_every_run_once(tmp_path):
+    """Ctrl-C, then SIGTERM on the relaunch: both stop it resumably, and the last launch ends every run once."""
     grid = write_grid(tmp_path / "two.yaml", frames=6000, seeds=(1, 2))
     runs = tmp_path / "runs"
     command = [sys.executable, "-m", "srl.cli", "sweep", f"experiment={grid}", f"--runs-dir={runs}"]
@@ -147,6 +148,18 @@ def test_an_interrupted_sweep_relaunched_completes_every_run_once(tmp_path):
     finally:
         sweep.kill()
     assert sweep.returncode == 130 and "relaunch the same command to resume" in output, output
+    wait_for(lambda: not training_processes(runs), 20, "the training processes to stop")
+    # Relaunched, then stopped as a cluster's scheduler stops a job: SIGTERM, once more evaluations are written.
+    written = sum(len(eval_frames(r.run_dir)) for r in runs_of_grid if (r.run_dir / "eval.csv").exists())
+    sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    try:
+        wait_for(lambda: sum(len(eval_frames(r.run_dir)) for r in runs_of_grid if (r.run_dir / "eval.csv").exists())
+                 > written + 1, 180, "an evaluation after the relaunch")
+        sweep.terminate()
+        output, _ = sweep.communicate(timeout=60)
+    finally:
+        sweep.kill()
+    assert sweep.returncode == 143 and "relaunch the same command to resume" in output, output
     wait_for(lambda: not training_processes(runs), 20, "the training processes to stop")
     again = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
     assert again.returncode == 0, again.stdout + again.stderr

@@ -4,7 +4,7 @@ import argparse
 import os
 import sys
 
-from srl.errors import NonFiniteLoss, UserError
+from srl.errors import NonFiniteLoss, Terminated, UserError
 
 # `srl train` with no arguments: SRL, the paper's method, from states on cartpole swing-up: small enough to
 # watch learn on a laptop CPU (about 7 minutes on 2 cores). Any argument brings back the paper's defaults.
@@ -151,8 +151,9 @@ def main(argv=None):
         return 0
     except KeyboardInterrupt:
         print("srl: interrupted; relaunch the same command to resume from the last checkpoint", file=sys.stderr)
-        return 130
+        return 143 if Terminated.received else 130
     return 0
+
 
 
 def _table(args):

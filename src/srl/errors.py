@@ -7,3 +7,17 @@ class UserError(Exception):
 
 class NonFiniteLoss(UserError):
     """A loss became NaN or infinite; training stops before the next checkpoint can be overwritten."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, as a cluster's scheduler sends before it kills a job: stops a sweep as Ctrl-C does.
+
+    ``received`` is kept apart from the exception because Ray's wait can turn what it raises into a bare
+    KeyboardInterrupt on its way out."""
+
+    received = False
+
+
+def raise_terminated(signum, frame):
+    Terminated.received = True
+    raise Terminated()

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from srl.analysis.runs import read_evals
-from srl.errors import UserError
+from srl.errors import UserError, raise_terminated
 
 
 class RunCrashed(RuntimeError):
@@ -119,6 +119,8 @@ def sweep(grid, address=None, retries=3, progress_every=30.0, say=print):
     started, start_frames = time.time(), {id(run): frames_done(run.run_dir) for run in todo}
     refs = {remote.remote(run.overrides, threads): run for run in todo}
     pending, done, failures, reported = list(refs), 0, [], 0.0
+    # Set after ray.init, which installs its own SIGTERM handler (an abort) in this process.
+    before = signal.signal(signal.SIGTERM, raise_terminated)
     try:
         while pending:
             # Short waits: Ctrl-C reaches Python only between them.
@@ -141,6 +143,7 @@ def sweep(grid, address=None, retries=3, progress_every=30.0, say=print):
                     f"{len(failures)} failed; {frames / hours:,.0f} frames/hour")
     finally:
         ray.shutdown()  # the training processes die with their workers; their checkpoints stay
+        signal.signal(signal.SIGTERM, before)
     for run, message in failures:
         say(f"failed: {run.run_dir}: {message}")
     return failures
