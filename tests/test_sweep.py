@@ -150,11 +150,13 @@ def test_an_interrupted_sweep_relaunched_completes_every_run_once(tmp_path):
     assert sweep.returncode == 130 and "relaunch the same command to resume" in output, output
     wait_for(lambda: not training_processes(runs), 20, "the training processes to stop")
     # Relaunched, then stopped as a cluster's scheduler stops a job: SIGTERM, once more evaluations are written.
-    written = sum(len(eval_frames(r.run_dir)) for r in runs_of_grid if (r.run_dir / "eval.csv").exists())
+    def evaluations():
+        return sum(len(eval_frames(r.run_dir)) for r in runs_of_grid if (r.run_dir / "eval.csv").exists())
+
+    written = evaluations()
     sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
     try:
-        wait_for(lambda: sum(len(eval_frames(r.run_dir)) for r in runs_of_grid if (r.run_dir / "eval.csv").exists())
-                 > written + 1, 180, "an evaluation after the relaunch")
+        wait_for(lambda: evaluations() > written + 1, 180, "an evaluation after the relaunch")
         sweep.terminate()
         output, _ = sweep.communicate(timeout=60)
     finally:

@@ -155,7 +155,6 @@ def main(argv=None):
     return 0
 
 
-
 def _table(args):
     from pathlib import Path
 

@@ -12,8 +12,8 @@ class NonFiniteLoss(UserError):
 class Terminated(KeyboardInterrupt):
     """SIGTERM, as a cluster's scheduler sends before it kills a job: stops a sweep as Ctrl-C does.
 
-    ``received`` is kept apart from the exception because Ray's wait can turn what it raises into a bare
-    KeyboardInterrupt on its way out."""
+    ``received`` is kept apart from the exception because what the handler raises inside a Ray call can come out
+    of it as a bare KeyboardInterrupt."""
 
     received = False
 
