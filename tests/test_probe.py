@@ -1,6 +1,7 @@
 """srl probe end to end on tiny trained runs, the weights kept over training, and the true state each suite records."""
 
 import json
+import shutil
 import subprocess
 import sys
 
@@ -64,6 +65,28 @@ def test_bad_probe_input_is_one_sentence(runs, tmp_path):
                        (["probe", str(runs), "--states", "5"], "--states >= 20")):
         failed = srl(*args)
         assert failed.returncode == 2 and says in failed.stderr and failed.stderr.count("\n") == 1
+
+
+
+@pytest.mark.slow
+def test_variant_folders_given_apart_keep_their_variant_in_the_method(runs, tmp_path):
+    # a second variant of the grid, as `srl sweep` lays it out: <grid>/<variant>/<task>/<agent>/seed<k>
+    grid = tmp_path / "grid"
+    shutil.copytree(runs, grid / "p", ignore=shutil.ignore_patterns("over", "probe.json", "probe*.png"))
+    shutil.copytree(runs / "gym/continuous_cartpole/dbc/seed1", grid / "q/gym/continuous_cartpole/dbc/seed1")
+    config = grid / "q/gym/continuous_cartpole/dbc/seed1/config.yaml"
+    config.write_text(config.read_text().replace("experiment: p\n", "experiment: q\n"))
+    apart = srl("probe", str(grid / "p"), str(grid / "q"), "--states", "60", "--out", str(tmp_path / "apart"))
+    assert apart.returncode == 0, apart.stderr
+    named = {(r["method"], r["seed"]) for r in json.loads((tmp_path / "apart/probe.json").read_text())}
+    assert named == {("p/srl", 1), ("p/dbc", 1), ("p/dbc", 2), ("q/dbc", 1)}  # as `srl probe grid` names them
+    alone = srl("probe", str(grid / "p"), str(grid / "p/gym"), "--states", "60", "--out", str(tmp_path / "alone"))
+    assert alone.returncode == 0, alone.stderr  # a run found twice is probed once, under its plain name
+    assert len(json.loads((tmp_path / "alone/probe.json").read_text())) == 3
+    shutil.copytree(grid / "q", tmp_path / "copy/q")
+    twice = srl("probe", str(grid / "q"), str(tmp_path / "copy/q"), "--states", "60", "--out", str(tmp_path / "o"))
+    assert twice.returncode == 2 and "are both q/dbc on gym/continuous_cartpole, seed 1" in twice.stderr
+    assert twice.stderr.count("\n") == 1
 
 
 def test_gym_true_state_is_the_task_state_and_the_distractors_the_extra_dimensions():

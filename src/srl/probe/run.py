@@ -127,7 +127,7 @@ def probe(paths, count=1000, over_training=False):
     weights file and run with ``over_training``)."""
     if count < 20:
         raise UserError("srl probe needs --states >= 20 for a cross-validated R^2 to mean anything")
-    runs = [run for path in paths for run in find_runs(path)]
+    runs = _named_apart([run for path in paths for run in find_runs(path)])
     missing = [str(run.path) for run in runs if not (run.path / "checkpoint.pt").is_file()]
     if missing:
         raise UserError(f"{missing[0]} has no checkpoint.pt: finish the run (or train with save_checkpoint=true)")
@@ -143,6 +143,30 @@ def probe(paths, count=1000, over_training=False):
                                 "over training")
             results.extend(probe_one(run, data, pairs, weights) for weights in kept)
     return results
+
+
+def _named_apart(runs):
+    """The runs found under several paths, each once, with names that tell them apart.
+
+    A run is named by the folders below the path it was found under (``srl.analysis.runs``), so the variant
+    folders of one grid given apart (``runs/probe_study/noise_dims2 runs/probe_study/noise_dims3``) would make
+    every agent one method of twice the seeds. Where two runs share a name, task and seed, every run is named
+    after its variant (the ``experiment`` of its config) first, as probing the grid's folder would have named it.
+    """
+    unique = list({run.path.resolve(): run for run in runs}.values())  # a run given twice (its folder and above)
+    if len({(run.method, run.task, run.seed) for run in unique}) == len(unique):
+        return unique
+    for run in unique:
+        experiment = str(run.config.get("experiment", ""))
+        if experiment and run.method.split("/")[0] != experiment:
+            run.method = f"{experiment}/{run.method}"
+    seen = {}
+    for run in unique:
+        other = seen.setdefault((run.method, run.task, run.seed), run)
+        if other is not run:
+            raise UserError(f"{other.path} and {run.path} are both {run.method} on {run.task}, seed {run.seed}: "
+                            "pass one of them")
+    return unique
 
 
 def read_rows(path):
