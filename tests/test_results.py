@@ -216,7 +216,7 @@ def test_stats_score_each_suite_on_its_scale_and_aggregate_with_rliable(tmp_path
 def test_the_stats_command_writes_the_profiles(tmp_path):
     import matplotlib.image
 
-    for seed, value in ((1, 0.2), (2, 0.8)):
+    for seed in (1, 2):
         write_run(tmp_path, "e", "metaworld/pick-place", "srl", seed, [(0, 0.0), (1000, 1.0)], success="success_rate")
     done = srl("stats", str(tmp_path / "e"), "--reps", "200")
     assert done.returncode == 0, done.stderr
