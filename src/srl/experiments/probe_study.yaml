@@ -2,7 +2,7 @@ description: >-
   What the representations learn, measured by `srl probe`: the behavioural-metric family and the backbone alone on
   the sparse Gym tasks with N_m = 1, 2, 3, in the setting of the README's Figure 12 at CPU scale (the SAC backbone,
   8k / 12k steps, batch 128, hidden 256), 3 seeds, seeds first, weights kept every 2k steps: 144 runs, about
-  8 h on 2 cores (a cartpole slice of 24 runs about 75 min, a pendulum slice about 80) (`--only seed=1` and so on runs it a slice at a time). Then `srl probe runs/probe_study` and `srl probe runs/probe_study --over-training`.
+  8 h on 2 cores; `--only seed=1 --only setting=cartpole` and so on runs it a slice at a time (24 runs, 75 to 80 min). Then `srl probe runs/probe_study` and `srl probe runs/probe_study --over-training`.
 axes:
   seed: [1, 2, 3]
   setting:
