@@ -76,13 +76,12 @@ def test_variant_folders_given_apart_keep_their_variant_in_the_method(runs, tmp_
     shutil.copytree(runs / "gym/continuous_cartpole/dbc/seed1", grid / "q/gym/continuous_cartpole/dbc/seed1")
     config = grid / "q/gym/continuous_cartpole/dbc/seed1/config.yaml"
     config.write_text(config.read_text().replace("experiment: p\n", "experiment: q\n"))
-    apart = srl("probe", str(grid / "p"), str(grid / "q"), "--states", "60", "--out", str(tmp_path / "apart"))
+    # grid/p/gym finds p's runs a second time: each is probed once
+    apart = srl("probe", str(grid / "p"), str(grid / "q"), str(grid / "p/gym"), "--states", "60",
+                "--out", str(tmp_path / "apart"))
     assert apart.returncode == 0, apart.stderr
-    named = {(r["method"], r["seed"]) for r in json.loads((tmp_path / "apart/probe.json").read_text())}
-    assert named == {("p/srl", 1), ("p/dbc", 1), ("p/dbc", 2), ("q/dbc", 1)}  # as `srl probe grid` names them
-    alone = srl("probe", str(grid / "p"), str(grid / "p/gym"), "--states", "60", "--out", str(tmp_path / "alone"))
-    assert alone.returncode == 0, alone.stderr  # a run found twice is probed once, under its plain name
-    assert len(json.loads((tmp_path / "alone/probe.json").read_text())) == 3
+    named = [(r["method"], r["seed"]) for r in json.loads((tmp_path / "apart/probe.json").read_text())]
+    assert sorted(named) == [("p/dbc", 1), ("p/dbc", 2), ("p/srl", 1), ("q/dbc", 1)]  # as `srl probe grid` names them
     shutil.copytree(grid / "q", tmp_path / "copy/q")
     twice = srl("probe", str(grid / "q"), str(tmp_path / "copy/q"), "--states", "60", "--out", str(tmp_path / "o"))
     assert twice.returncode == 2 and "are both q/dbc on gym/continuous_cartpole, seed 1" in twice.stderr
