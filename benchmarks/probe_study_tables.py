@@ -1,0 +1,118 @@
+"""The probe study's markdown tables, from the probe.json rows of its slices (and, for returns, its runs).
+
+    python benchmarks/probe_study_tables.py task cartpole benchmarks/results/probe_study_cartpole_seed*.json
+    python benchmarks/probe_study_tables.py task pendulum benchmarks/results/probe_study_pendulum_seed*.json \
+        --runs runs/probe_study
+    python benchmarks/probe_study_tables.py summary benchmarks/results/probe_study_*_seed*.json
+
+``task``: a row per N_m and figure, a column per method, each cell the mean over seeds of each run's final row
+with each seed's value in brackets (docs/experiments/probe-study.md); with ``--runs``, each run's final
+evaluation return and its training episodes with a reward come first (from eval.csv and train.csv).
+``summary``: the README's table, a row per method, each cell the mean over seeds and over N_m = 2 and 3 (the
+settings with distractors), cartpole / pendulum.
+"""
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+AGENTS = {"drqv2": "DrQ-v2 (SAC alone)", "srl": "SRL", "dbc": "DBC", "kemertas": "Kemertas", "mico": "MICo",
+          "simsr": "SimSR", "rap": "RAP", "deepmdp": "DeepMDP"}
+METRICS = [("task_r2", "task R^2"), ("leakage_r2", "distractor leakage R^2"),
+           ("effective_rank", "effective rank (of 50)"), ("spread", "spread"), ("state_alignment", "state alignment"),
+           ("value_alignment", "value alignment")]
+SUMMARY = ["task_r2", "leakage_r2", "effective_rank", "spread", "value_alignment"]
+
+
+def final_rows(paths):
+    """{(method, seed): the row at the run's latest frame} over every probe.json given."""
+    final = {}
+    for path in paths:
+        for row in json.loads(Path(path).read_text()):
+            key = (row["method"], row["seed"])
+            if key not in final or row["frame"] > final[key]["frame"]:
+                final[key] = row
+    return final
+
+
+def number(metric, value):
+    return "-" if value is None else f"{value:.1f}" if metric == "effective_rank" else f"{value:.2f}"
+
+
+def mean_of(values, fmt):
+    """The mean of the values there are, then each value in brackets ("-" where a run has none)."""
+    present = [v for v in values if v is not None]
+    if not present:
+        return "-"
+    mean = fmt(sum(present) / len(present))
+    return mean if len(values) == 1 else f"{mean} ({', '.join('-' if v is None else fmt(v) for v in values)})"
+
+
+def returns(run):
+    """A run's final evaluation return, and its training episodes with a reward out of its training episodes."""
+    with open(run / "eval.csv", newline="") as f:
+        final = float(list(csv.DictReader(f))[-1]["episode_reward"])
+    with open(run / "train.csv", newline="") as f:
+        episodes = [float(r["episode_reward"]) for r in csv.DictReader(f) if r["episode_reward"]]
+    return final, sum(r > 0 for r in episodes), len(episodes)
+
+
+def task_table(task, paths, runs=None):
+    final = final_rows(paths)
+    seeds = sorted({seed for method, seed in final if method.startswith(f"{task}_noise_dims")})
+    lines = ["| N_m | figure | " + " | ".join(AGENTS.values()) + " |", "|---|---|" + "---|" * len(AGENTS)]
+    for n in (1, 2, 3):
+        variant = f"{task}_noise_dims{n}"
+        if not any((f"{variant}/{a}_sac", s) in final for a in AGENTS for s in seeds):
+            continue
+        if runs is not None:  # the run's folders below the variant, under the runs directory given
+            cells = {a: [returns(Path(runs) / variant / final[(f"{variant}/{a}_sac", s)]["run"].split(
+                f"/{variant}/", 1)[1]) for s in seeds] for a in AGENTS}
+            lines.append(f"| {n} | final evaluation return | " + " | ".join(
+                mean_of([r for r, _, _ in cells[a]], lambda v: f"{v:.0f}" if v >= 10 else f"{v:.1f}")
+                for a in AGENTS) + " |")
+            lines.append(f"| {n} | training episodes with a reward | " + " | ".join(
+                ", ".join(str(k) for _, k, _ in cells[a]) + f" of {cells[a][0][2]}" for a in AGENTS) + " |")
+        for metric, name in METRICS:
+            if metric == "leakage_r2" and n == 1:
+                continue
+            values = {a: [final[(f"{variant}/{a}_sac", s)]["latent"].get(metric) for s in seeds] for a in AGENTS}
+            lines.append(f"| {n} | {name} | " + " | ".join(
+                mean_of(values[a], lambda v, m=metric: number(m, v)) for a in AGENTS) + " |")
+    return "\n".join(lines)
+
+
+def summary_table(paths):
+    final = final_rows(paths)
+
+    def mean(task, agent, metric):
+        values = [row["latent"].get(metric) for (method, _), row in final.items()
+                  if method in (f"{task}_noise_dims2/{agent}_sac", f"{task}_noise_dims3/{agent}_sac")]
+        values = [v for v in values if v is not None]
+        return sum(values) / len(values) if values else None
+
+    names = dict(METRICS, effective_rank="effective rank")
+    lines = ["| method | " + " | ".join(names[m] for m in SUMMARY) + " |", "|---|" + "---|" * len(SUMMARY)]
+    for agent, name in AGENTS.items():
+        name = "Kemertas et al." if agent == "kemertas" else name
+        lines.append(f"| {name} | " + " | ".join(
+            " / ".join(number(m, mean(task, agent, m)) for task in ("cartpole", "pendulum")) for m in SUMMARY) + " |")
+    return "\n".join(lines)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="table", required=True)
+    task = sub.add_parser("task", help="a task's table over N_m and methods")
+    task.add_argument("task", choices=["cartpole", "pendulum"])
+    task.add_argument("json", nargs="+")
+    task.add_argument("--runs", help="the grid's runs directory (runs/probe_study), for the returns rows")
+    summary = sub.add_parser("summary", help="the README's table")
+    summary.add_argument("json", nargs="+")
+    args = parser.parse_args()
+    print(task_table(args.task, args.json, args.runs) if args.table == "task" else summary_table(args.json))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,63 @@
+"""benchmarks/probe_study_tables.py: the probe study's tables, from probe.json rows and the runs' CSV logs."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "probe_study_tables.py"
+AGENTS = ("drqv2", "srl", "dbc", "kemertas", "mico", "simsr", "rap", "deepmdp")
+
+
+def figures(task_r2, value_alignment=0.5):
+    return {"dims": 50, "task_r2": task_r2, "leakage_r2": 0.9, "effective_rank": 10.0, "spread": 1.0,
+            "saturation": None, "state_alignment": 0.5, "value_alignment": value_alignment}
+
+
+def slice_rows(path, task, seed, r2_of):
+    """One seed's slice: every method at every N_m, an untrained row at frame 0 and the final row."""
+    rows = []
+    for n in (1, 2, 3):
+        for agent in AGENTS:
+            method = f"{task}_noise_dims{n}/{agent}_sac"
+            run = f"runs/probe_study/{method}/seed{seed}".replace(f"/{agent}_sac", f"/gym/x/{agent}_sac")
+            final = figures(r2_of(n, agent), None if (agent, seed) == ("dbc", 1) else 0.5)
+            rows += [{"run": run, "method": method, "task": "gym/x", "seed": seed, "frame": frame,
+                      "encoder": final, "latent": latent} for frame, latent in ((0, figures(0.0)), (8000, final))]
+    path.write_text(json.dumps(rows))
+    return str(path)
+
+
+def tables(*args):
+    done = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.splitlines()
+
+
+def test_a_task_table_is_the_mean_over_seeds_of_final_rows_with_each_seeds_value(tmp_path):
+    first = slice_rows(tmp_path / "s1.json", "pendulum", 1, lambda n, a: 0.6 if a == "srl" else 1.0)
+    second = slice_rows(tmp_path / "s2.json", "pendulum", 2, lambda n, a: 0.8 if a == "srl" else 1.0)
+    for n in (1, 2, 3):
+        for agent in AGENTS:
+            for seed, ret, rewards in ((1, 130.0, "1,0,1"), (2, 0.5, "0,0,0")):
+                run = tmp_path / f"runs/pendulum_noise_dims{n}/gym/x/{agent}_sac/seed{seed}"
+                run.mkdir(parents=True)
+                (run / "eval.csv").write_text(f"frame,episode_reward\n0,0.0\n12000,{ret}\n")
+                (run / "train.csv").write_text("frame,episode_reward\n" + "".join(
+                    f"{200 * k},{r}\n{200 * k + 1},\n" for k, r in enumerate(rewards.split(","), 1)))
+    lines = tables("task", "pendulum", first, second, "--runs", str(tmp_path / "runs"))
+    srl_r2 = next(l for l in lines if l.startswith("| 2 | task R^2 |")).split(" | ")[3]
+    assert srl_r2 == "0.70 (0.60, 0.80)"  # the frame-0 rows (R^2 0) count for nothing
+    dbc_value = next(l for l in lines if l.startswith("| 3 | value alignment |")).split(" | ")[4]
+    assert dbc_value == "0.50 (-, 0.50)"  # seed 1's critic gave one value: the mean of the seeds that have one
+    assert next(l for l in lines if l.startswith("| 1 | final evaluation return |")).split(" | ")[2] == "65 (130, 0.5)"
+    rewarded = next(l for l in lines if l.startswith("| 1 | training episodes with a reward |")).split(" | ")[2]
+    assert rewarded == "2, 0 of 3"  # train.csv's rows without an episode_reward are not episodes
+    assert not any(l.startswith("| 1 | distractor leakage") for l in lines)  # N_m = 1 has no distractors
+
+
+def test_the_summary_averages_the_settings_with_distractors_per_task(tmp_path):
+    cartpole = slice_rows(tmp_path / "c.json", "cartpole", 1, lambda n, a: {1: 0.0, 2: 0.6, 3: 0.8}[n])
+    pendulum = slice_rows(tmp_path / "p.json", "pendulum", 1, lambda n, a: {1: 0.0, 2: 0.9, 3: 1.0}[n])
+    srl = next(l for l in tables("summary", cartpole, pendulum) if l.startswith("| SRL |"))
+    assert srl.split(" | ")[1] == "0.70 / 0.95"  # N_m = 2 and 3 only; N_m = 1's R^2 of 0 is left out
