@@ -14,8 +14,9 @@ settings with distractors), cartpole / pendulum.
 
 import argparse
 import csv
-import json
 from pathlib import Path
+
+from srl.probe import run as probe
 
 AGENTS = {"drqv2": "DrQ-v2 (SAC alone)", "srl": "SRL", "dbc": "DBC", "kemertas": "Kemertas", "mico": "MICo",
           "simsr": "SimSR", "rap": "RAP", "deepmdp": "DeepMDP"}
@@ -26,14 +27,9 @@ SUMMARY = ["task_r2", "leakage_r2", "effective_rank", "spread", "value_alignment
 
 
 def final_rows(paths):
-    """{(method, seed): the row at the run's latest frame} over every probe.json given."""
-    final = {}
-    for path in paths:
-        for row in json.loads(Path(path).read_text()):
-            key = (row["method"], row["seed"])
-            if key not in final or row["frame"] > final[key]["frame"]:
-                final[key] = row
-    return final
+    """{(method, seed): the latent's figures at the run's latest frame} over every probe.json given."""
+    return {(r.method, r.seed): {"run": str(r.run), "latent": r.figures["latent"]}
+            for r in probe.final_rows([row for path in paths for row in probe.read_rows(path)])}
 
 
 def number(metric, value):
