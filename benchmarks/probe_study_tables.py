@@ -13,9 +13,10 @@ settings with distractors), cartpole / pendulum.
 """
 
 import argparse
-import csv
+import math
 from pathlib import Path
 
+from srl.analysis.runs import read_evals
 from srl.probe import run as probe
 
 AGENTS = {"drqv2": "DrQ-v2 (SAC alone)", "srl": "SRL", "dbc": "DBC", "kemertas": "Kemertas", "mico": "MICo",
@@ -47,10 +48,8 @@ def mean_of(values, fmt):
 
 def returns(run):
     """A run's final evaluation return, and its training episodes with a reward out of its training episodes."""
-    with open(run / "eval.csv", newline="") as f:
-        final = float(list(csv.DictReader(f))[-1]["episode_reward"])
-    with open(run / "train.csv", newline="") as f:
-        episodes = [float(r["episode_reward"]) for r in csv.DictReader(f) if r["episode_reward"]]
+    final = read_evals(run / "eval.csv")[-1]["episode_reward"]
+    episodes = [r["episode_reward"] for r in read_evals(run / "train.csv") if not math.isnan(r["episode_reward"])]
     return final, sum(r > 0 for r in episodes), len(episodes)
 
 
