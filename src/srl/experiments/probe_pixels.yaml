@@ -1,7 +1,7 @@
 description: >-
   The probe study's pixel check: the sparse cartpole swing-up from pixels, DrQ-v2, SRL and DBC at their
   defaults on the DrQ-v2 backbone, one seed each, 20k frames, the exploration std decaying over the first 10k,
-  batch 128 (a CPU concession: half the update time): 3 runs, about 1.5 h on 2 cores. Then
+  batch 128 (a CPU concession: half the update time): 3 runs, about 2.7 h on 2 cores (DBC's alone is 2.7 h of a core). Then
   `srl probe runs/probe_pixels`.
 axes:
   agent: [drqv2, srl, dbc]
