@@ -2,6 +2,10 @@
 
 import os
 import signal
+import socket
+import subprocess
+import sys
+from multiprocessing.connection import Connection
 
 import numpy as np
 import pytest
@@ -102,3 +106,20 @@ def test_train_and_eval_envs_of_two_suites_rendering_alternately_match_each_alon
                 assert np.array_equal(a, b), f"{cfg.task_name} seed {seed}: pixels differ from the env alone"
         finally:
             alone.close()
+
+
+@pytest.mark.slow
+def test_a_parent_that_asks_close_and_leaves_gets_no_traceback_from_its_child():
+    # A process that exits right after closing its envs (a benchmark stage at the end of its box) must not
+    # leave a BrokenPipeError traceback from each child in its log.
+    mine, theirs = socket.socketpair()
+    child = subprocess.Popen([sys.executable, "-c", f"from srl.envs.process import serve; serve({theirs.fileno()})"],
+                             pass_fds=(theirs.fileno(),), stderr=subprocess.PIPE, text=True)
+    theirs.close()
+    conn = Connection(mine.detach())
+    conn.send(("srl.envs.dmc", "DMCEnv", KWARGS))
+    assert conn.recv()[0]
+    conn.send(("close", (), {}))
+    conn.close()  # before the child can answer
+    _, stderr = child.communicate(timeout=60)
+    assert child.returncode == 0 and "Traceback" not in stderr, stderr

@@ -41,7 +41,10 @@ def serve(fd):
             break
         if method == "close":
             env.close()
-            conn.send((True, None))
+            try:
+                conn.send((True, None))
+            except OSError:  # the parent asked and left (it exited right after closing its envs): all done
+                pass
             break
         try:
             conn.send((True, getattr(env, method)(*args, **kwargs)))
