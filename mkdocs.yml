@@ -46,7 +46,7 @@ nav:
       - SRL and DrQ-v2 on the quickstart: experiments/quickstart.md
       - A sparse DMC task: experiments/sparse-cartpole.md
       - Sparse Gym tasks with distractors: experiments/gym-distractors.md
-      - Figure 12 at CPU scale: experiments/fig12-cpu.md
+      - Figure 12, as the paper ran it: experiments/fig12.md
       - The fidelity ablation: experiments/fidelity.md
       - The probe study: experiments/probe-study.md
       - bf16 and learning: experiments/bf16.md

@@ -55,7 +55,7 @@ def test_their_huber_transition_distance(model):
 
 
 def test_inverse_dynamics_has_its_own_adam_setting():
-    agent = state_agent(["agent=kemertas", "kemertas.id_weight=1.0"])
+    agent = state_agent(["agent=kemertas", "extras.id_weight=1.0"])
     groups = agent.objective_opt.param_groups
     inverse = set(agent.objectives[0].inverse.parameters())
     (own,) = [g for g in groups if set(g["params"]) == inverse]
@@ -105,7 +105,7 @@ def test_the_norm_constraint_projects_embeddings_and_predicted_means():
 
 
 def test_the_intrinsic_reward_by_hand():
-    agent = state_agent(["agent=kemertas", "kemertas.ir_weight=2.0", "kemertas.ir_max=0.1"])
+    agent = state_agent(["agent=kemertas", "extras.ir_weight=2.0", "extras.ir_max=0.1"])
     kem = agent.objectives[0]
     assert agent.gives_reward_bonus
     obs, next_obs = np.random.default_rng(0).normal(size=(2, 5)).astype(np.float32)
@@ -114,26 +114,27 @@ def test_the_intrinsic_reward_by_hand():
         z = pre_tanh(agent.critic.trunk, agent.encoder(torch.as_tensor(obs)[None]))
         next_z = pre_tanh(agent.critic.trunk, agent.encoder(torch.as_tensor(next_obs)[None]))
         mu = kem.model(z, torch.as_tensor(action)[None])[0]
-        by_hand = 2.0 * min(0.5 * float((mu - next_z).pow(2).mean()), 0.1)
+        by_hand = 2.0 * 0.5 * min(float((mu - next_z).pow(2).mean()), 0.1)  # their order: clip, then halve
     assert agent.reward_bonus(obs, action, next_obs) == pytest.approx(by_hand, rel=1e-5)
     assert not state_agent(["agent=kemertas"]).gives_reward_bonus  # off by default
 
 
 def test_inverse_dynamics_joins_the_loss_and_trains_the_encoder_through_both_latents():
-    with_id = state_agent(["agent=kemertas", "kemertas.id_weight=3.0"])
+    with_id = state_agent(["agent=kemertas", "extras.id_weight=3.0"])
     without = state_agent(["agent=kemertas"])
     batch = state_batch()
     encoded = lambda agent: Encoded(h=(h := agent.encoder(batch.obs)), trunk=agent.critic.trunk(h),  # noqa: E731
                                     pre_tanh=pre_tanh(agent.critic.trunk, h))
     torch.manual_seed(4)
-    loss_id, metrics = with_id.objectives[0].loss(with_id, encoded(with_id), batch, 0)
+    metrics = {}
+    loss_id = with_id.objective_loss(encoded(with_id), batch, 0, metrics)
     torch.manual_seed(4)
-    loss_plain, _ = without.objectives[0].loss(without, encoded(without), batch, 0)
-    assert (loss_id - loss_plain).item() == pytest.approx(3.0 * metrics["kemertas_inverse_loss"].item(), rel=1e-5)
+    loss_plain = without.objective_loss(encoded(without), batch, 0, {})
+    assert (loss_id - loss_plain).item() == pytest.approx(3.0 * metrics["inverse_loss"].item(), rel=1e-5)
     inverse = with_id.objectives[0].inverse
     z = pre_tanh(with_id.critic.trunk, with_id.encoder(batch.obs))
     next_z = pre_tanh(with_id.critic.trunk, with_id.encoder(batch.window_obs[:, 0]))
-    torch.testing.assert_close(metrics["kemertas_inverse_loss"], inverse.loss(z, next_z, batch.action).detach())
+    torch.testing.assert_close(metrics["inverse_loss"], inverse.loss(z, next_z, batch.action).detach())
 
 
 @pytest.mark.slow
@@ -146,26 +147,26 @@ def test_kemertas_trains_on_a_gym_task_with_its_bonus_in_the_stored_rewards(tmp_
     with open(run_dir / "train.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     bonuses = [float(r["episode_bonus"]) for r in rows]
-    assert all(0 < b <= 2.0 * 0.1 * float(r["episode_length"]) for b, r in zip(bonuses, rows))
+    assert all(0 < b <= 2.0 * 0.1 / 2 * float(r["episode_length"]) for b, r in zip(bonuses, rows))  # w r_max / 2 a step
     stored = trainer.buffer.reward[1:trainer.buffer.num_written]
-    assert (stored > 0).float().mean() > 0.9 and float(stored.max()) <= 1.0 + 0.2 + 1e-6  # sparse 0/1 plus bonus
-    assert float(rows[-1]["kemertas_inverse_loss"]) > 0
+    assert (stored > 0).float().mean() > 0.9 and float(stored.max()) <= 1.0 + 0.1 + 1e-6  # sparse 0/1 plus bonus
+    assert float(rows[-1]["inverse_loss"]) > 0
 
 
 @pytest.mark.slow
 def test_kemertas_trains_a_few_hundred_frames_from_pixels(tiny):
-    trainer = Trainer(load_config(tiny + ["agent=kemertas", "num_train_frames=300", "kemertas.ir_weight=1.0",
-                                          "kemertas.id_weight=1.0", "kemertas.max_norm=true"]), quiet=True)
+    trainer = Trainer(load_config(tiny + ["agent=kemertas", "num_train_frames=300", "extras.ir_weight=1.0",
+                                          "extras.id_weight=1.0", "kemertas.max_norm=true"]), quiet=True)
     run_dir = trainer.run()
     with open(run_dir / "train.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [int(r["step"]) for r in rows] == [50, 100, 150]
     # The bonus joins the stored rewards and not the logged return: the buffer holds, over the three whole
-    # episodes, the returns plus the bonuses (each step's bonus in (0, ir_weight * ir_max = 0.1]).
+    # episodes, the returns plus the bonuses (each step's bonus in (0, ir_weight * ir_max / 2 = 0.05]).
     stored = trainer.buffer.reward[:trainer.buffer.num_written].double().sum().item()
     logged = sum(float(r["episode_reward"]) + float(r["episode_bonus"]) for r in rows)
     assert trainer.buffer.num_written == 3 * 51 and stored == pytest.approx(logged, rel=1e-5)
-    assert all(0 < float(r["episode_bonus"]) <= 0.1 * 50 for r in rows)
+    assert all(0 < float(r["episode_bonus"]) <= 0.05 * 50 for r in rows)
     last = rows[-1]
-    assert float(last["kemertas_loss"]) >= 0 and float(last["kemertas_inverse_loss"]) > 0
+    assert float(last["kemertas_loss"]) >= 0 and float(last["inverse_loss"]) > 0
     assert 0.0 <= float(last["kemertas_outside_ball"]) <= 1.0

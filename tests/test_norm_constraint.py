@@ -27,12 +27,14 @@ def test_radius_and_projection():
     torch.testing.assert_close(inside.grad, torch.ones(1, 2))  # the identity inside the ball
 
 
-def test_intrinsic_reward_is_half_the_mean_squared_error_clipped():
+def test_intrinsic_reward_clips_the_mean_squared_error_then_halves_it_as_their_code():
     predicted = torch.tensor([[0.0, 0.0], [1.0, 0.0], [0.1, -0.1]])
     actual = torch.tensor([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
-    reward = intrinsic_reward(predicted, actual, clip=0.1)
-    # 0, min(0.5 * 0.5, 0.1) = 0.1, 0.5 * 0.01 = 0.005
-    torch.testing.assert_close(reward, torch.tensor([0.0, 0.1, 0.005]))
+    # mean squared errors 0, 0.5, 0.01. Theirs, 0.5 * mse.clamp(max=0.1): 0, 0.05, 0.005 (at most clip / 2).
+    torch.testing.assert_close(intrinsic_reward(predicted, actual, clip=0.1), torch.tensor([0.0, 0.05, 0.005]))
+    # The order srl had before (extras.ir_order=half_then_clip): min(0.5 * mse, 0.1), capped at twice theirs.
+    torch.testing.assert_close(intrinsic_reward(predicted, actual, clip=0.1, order="half_then_clip"),
+                               torch.tensor([0.0, 0.1, 0.005]))
 
 
 def test_inverse_dynamics_loss_by_hand_and_its_gradients_reach_both_latents():

@@ -2,6 +2,7 @@
 
 import copy
 import csv
+import dataclasses
 import math
 
 import pytest
@@ -131,6 +132,9 @@ def sac_update_by_hand(twin, b, step_count):
     q1, q2 = twin.critic(z, b.action)
     critic = F.mse_loss(q1, target) + F.mse_loss(q2, target)
     objective = twin.objectives[0]
+    # The objective's models read the pendulum's torque, a in [-2, 2] (sac.objective_action_scale), as theirs do.
+    b = dataclasses.replace(b, action=2 * b.action,
+                            window_action=None if b.window_action is None else 2 * b.window_action)
 
     def step(optimizers, loss):
         for adam in optimizers:
@@ -139,13 +143,18 @@ def sac_update_by_hand(twin, b, step_count):
         for adam in optimizers:
             adam.step()
 
-    if objective.encoder_step == "summed":
+    def objective_loss(z):
+        """The objective's loss plus the inverse dynamics of extras.* (on for kemertas on the pendulum)."""
         loss, metrics = objective.loss(twin, Encoded(h=z, trunk=z, pre_tanh=z), b, step_count)
+        inverse, inverse_metrics = objective.extras_loss(twin, Encoded(h=z, trunk=z, pre_tanh=z), b)
+        return (loss if inverse is None else loss + inverse), {**metrics, **inverse_metrics}
+
+    if objective.encoder_step == "summed":
+        loss, metrics = objective_loss(z)
         step([twin.encoder_opt, twin.critic_opt, twin.objective_opt], critic + loss)
     else:
         step([twin.encoder_opt, twin.critic_opt], critic)
-        z = twin.encoder(b.obs)
-        loss, metrics = objective.loss(twin, Encoded(h=z, trunk=z, pre_tanh=z), b, step_count)
+        loss, metrics = objective_loss(twin.encoder(b.obs))
         step([twin.representation_opt, twin.objective_opt], loss)
     return metrics
 

@@ -195,7 +195,7 @@ def test_an_unknown_grid_on_the_command_line_is_one_sentence():
 @pytest.mark.slow
 def test_the_paper_grids_compose_with_their_variants_apart():
     fig12 = load_grid("fig12")
-    assert len(fig12.runs) == 2 * 3 * 3 * 10 and fig12.resources.cpus == 1
+    assert len(fig12.runs) == 2 * 3 * 7 * 10 and fig12.resources.cpus == 1
     dirs = {run.run_dir for run in fig12.runs}
     assert Path("runs/fig12/noise_dims2_kemertas_nonorm/gym/sparse_pendulum/kemertas_sac/seed7") in dirs
     nonorm = next(r.cfg for r in fig12.runs if r.variant == "noise_dims3_kemertas_nonorm")
@@ -208,14 +208,14 @@ def test_the_paper_grids_compose_with_their_variants_apart():
 
 @pytest.mark.slow
 def test_the_learning_benchmarks_are_grids_of_their_own():
-    sizes = {"objective_learning": 3 * 3, "gym_learning": 3 * 2 * 2 * 2, "fig12_cpu": 5 * 2 * 3 * 3, "bf16": 3 * 2}
+    sizes = {"objective_learning": 3 * 3, "gym_learning": 3 * 2 * 2 * 2, "fig12_cpu": 5 * 2 * 2 * 7, "bf16": 3 * 2}
     for name, size in sizes.items():
         grid = load_grid(name)
         assert len(grid.runs) == size and grid.resources.cpus == 1, name
     cpu = next(r.cfg for r in load_grid("fig12_cpu").runs if r.variant == "pendulum_noise_dims2_kemertas_nonorm")
     assert (cpu.task_name, cpu.num_train_frames, cpu.batch_size, cpu.backbone.name) == (
         "gym/sparse_pendulum", 12000, 128, "sac")
-    assert cpu.stddev_schedule == "linear(1.0,0.1,4000)" and not cpu.kemertas.max_norm
+    assert cpu.stddev_schedule is None and not cpu.kemertas.max_norm and cpu.extras.ir and cpu.extras.id
     states = load_grid("family_states")
     assert len(states.runs) == 3 * 4 * 3 * 8
     ar1 = next(r.cfg for r in states.runs if r.variant == "ar1" and r.cfg.agent.name == "rap")

@@ -17,6 +17,7 @@ from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from srl.agents.objectives.extras import resolve as resolve_extras
 from srl.agents.registry import methods
 from srl.envs.catalog import SUITE_PRESET, TASKS
 from srl.errors import UserError
@@ -102,7 +103,7 @@ def validate(cfg):
         raise UserError(f"batch_size={cfg.batch_size} exceeds replay_buffer_size={cfg.replay_buffer_size}")
     if "/" in cfg.experiment or cfg.experiment in ("", ".", ".."):
         raise UserError(f"experiment={cfg.experiment!r} must be a plain name without '/'")
-    parse_schedule(cfg.stddev_schedule)
+    _validate_exploration(cfg)
     if cfg.compile and cfg.backbone.name == "sac":
         raise UserError("compile=true compiles the DrQ-v2 backbone's update and the SAC backbone's runs eagerly: "
                         "pass compile=false with backbone=sac")
@@ -120,6 +121,19 @@ def validate(cfg):
         ood_config(cfg)
 
 
+def _validate_exploration(cfg):
+    """DrQ-v2 explores with a scheduled std; SAC's policy learns its own, so a schedule there would act on nothing."""
+    if cfg.backbone.name == "sac":
+        if cfg.stddev_schedule is not None:
+            raise UserError(f"stddev_schedule={cfg.stddev_schedule} acts on the DrQ-v2 backbone only (SAC's policy "
+                            "learns its own std): drop it with backbone=sac")
+        return
+    if cfg.stddev_schedule is None:
+        raise UserError("stddev_schedule=null leaves the DrQ-v2 backbone without exploration: give a schedule, for "
+                        "example stddev_schedule=linear(1.0,0.1,100000)")
+    parse_schedule(cfg.stddev_schedule)
+
+
 def _validate_method(cfg, method):
     if cfg.backbone.name not in method.backbones:
         raise UserError(f"agent={method.name} runs on the {' and '.join(method.backbones)} backbone only: drop "
@@ -129,6 +143,7 @@ def _validate_method(cfg, method):
                         f"mechanism (host-side hooks): pass compile=false with agent={method.name}")
     if cfg.backbone.name == "sac" and cfg.proprio:
         raise UserError("the SAC backbone fuses no proprioception: pass proprio=false with backbone=sac")
+    resolve_extras(cfg, method)
     for each in methods().values():  # every section checks itself, read or not: a wrong value is a typo either way
         if each.check is not None:
             each.check(cfg)
@@ -247,7 +262,7 @@ def _check_group_choices(overrides):
             raise UserError(f"override {override!r} is not key=value (for example seed=3)")
         key, _, value = override.partition("=")
         key = key.lstrip("+~")
-        if key in ("agent", "backbone") and value not in available(key):
+        if key in ("agent", "backbone", "variant") and value not in available(key):
             raise UserError(f"unknown {key} {value!r}: choose one of {', '.join(available(key))}")
         if key == "task" and value not in available("task"):
             tasks = available("task")
@@ -257,10 +272,16 @@ def _check_group_choices(overrides):
                             f"Meta-World v3 and Adroit by its name (suites: {', '.join(sorted(TASKS))})")
 
 
+MOVED = {f"kemertas.{name}": f"extras.{name}" for name in ("ir_weight", "ir_max", "id_weight")}
+
+
 def _explain_hydra(error, overrides):
     for override in overrides:
         key = override.partition("=")[0].lstrip("+~")
-        if key not in ("agent", "task") and not _is_config_key(key):
+        if key in MOVED:
+            return (f"{key} is now {MOVED[key]} (Kemertas et al.'s intrinsic reward and inverse dynamics serve srl and "
+                    f"dbc too): pass {MOVED[key]}={override.partition('=')[2]}")
+        if key not in ("agent", "task", "backbone", "variant") and not _is_config_key(key):
             return f"unknown config key {key!r}: the keys are listed in docs/config-keys.md (srl keys)"
     return f"the configuration does not compose: {str(error).strip().splitlines()[0]}"
 

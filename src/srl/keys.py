@@ -9,6 +9,7 @@ from dataclasses import dataclass, make_dataclass
 from typing import Optional
 
 from srl.agents.backbones.sac import SACConfig
+from srl.agents.objectives.extras import ExtrasConfig
 from srl.agents.registry import methods
 from srl.schema import key, reference, section
 
@@ -99,8 +100,9 @@ class RunConfig:
     feature_dim: int = key(50, "actor and critic trunk width", least=1)
     hidden_dim: int = key(1024, "actor and critic MLP width", least=1)
     critic_target_tau: float = key(0.01, "EMA rate of the target critic", above=0, most=1)
-    stddev_schedule: str = key("linear(1.0,0.1,100000)", "exploration std in agent steps: a number, "
-                               "linear(init,final,steps) or step_linear(init,final1,steps1,final2,steps2)")
+    stddev_schedule: Optional[str] = key("linear(1.0,0.1,100000)", "DrQ-v2's exploration std in agent steps: a "
+                                         "number, linear(init,final,steps) or step_linear(init,final1,steps1,"
+                                         "final2,steps2); null on the SAC backbone, whose policy sets its own std")
     stddev_clip: float = key(0.3, "clip of the smoothing noise in the target and the actor loss", least=0)
     precision: str = key("fp32", "fp32, or bf16 (autocast of the networks; losses stay fp32)",
                          choices=("fp32", "bf16"))
@@ -122,6 +124,7 @@ class RunConfig:
     agent: AgentConfig = section(AgentConfig, "the method")
     backbone: BackboneConfig = section(BackboneConfig, "the backbone")
     sac: SACConfig = section(SACConfig, "the SAC backbone's keys")
+    extras: ExtrasConfig = section(ExtrasConfig, "Kemertas et al.'s intrinsic reward and inverse dynamics")
 
 
 _schemas = {}
@@ -149,7 +152,12 @@ def keys_reference():
                      "set frames and exploration; `agent=` and `backbone=` pick a method and a backbone."),
                 "agent": ("`agent`", "Set by `agent=<name>`: " + ", ".join(f"`{n}`" for n in methods()) + "."),
                 "backbone": ("`backbone`", "Set by `backbone=<name>`."),
-                "sac": ("`sac.*`: the SAC backbone", "Read with `backbone=sac` only.")}
+                "sac": ("`sac.*`: the SAC backbone", "Read with `backbone=sac` only."),
+                "extras": ("`extras.*`: Kemertas et al.'s intrinsic reward and inverse dynamics",
+                           "Read by the objectives with a latent model (`srl`, `dbc`, `kemertas`); on by default for "
+                           "`kemertas` only, where the task preset sets a weight ([Kemertas et al.]"
+                           "(methods/kemertas.md#extras))."),
+                }
     for m in methods().values():
         if m.section is not None:
             sections[m.name] = (f"`{m.name}.*`", f"Read with `agent={m.name}` only: {m.summary}.")

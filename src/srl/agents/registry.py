@@ -33,6 +33,10 @@ class Method:
     lookahead: Callable = lambda cfg: 1  # replay steps past s_t one sample needs (SRL: its T)
     backbone_options: Callable = lambda cfg: {}  # extra keywords of the DrQ-v2 backbone (DrM's critic head)
     encoder_radius: Callable = lambda cfg: None  # the ball the SAC encoder projects onto (Kemertas' normed encoder)
+    # Kemertas et al.'s intrinsic reward and inverse dynamics (extras.*, objectives/extras.py): whether its
+    # objective can take them (it has a latent model), and whether extras.ir/id of null mean on.
+    takes_extras: bool = False
+    extras_default: bool = False
     diagnostic: str = "critic_loss"  # a train.csv column its updates write (the method-matrix test reads it)
     # Keys of its section added after runs were made: the value such a run had (the trainer's resume check).
     absent_means: dict = field(default_factory=dict)

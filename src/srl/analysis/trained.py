@@ -15,6 +15,7 @@ from srl.envs import FrameStack, make_env, proprio_dim
 from srl.errors import UserError
 from srl.train import checkpoint
 from srl.train.evaluate import EVAL_SEED_OFFSET
+from srl.train.rundir import upgrade
 
 
 @dataclass
@@ -46,7 +47,8 @@ def load_trained(run_dir, weights=None, env=True):
     if not state_path.is_file():
         raise UserError(f"{run_dir} has no checkpoint.pt (the run has not finished, or ran with "
                         "save_checkpoint=false): finish the run, or pass another one")
-    cfg = OmegaConf.merge(OmegaConf.structured(schema()), OmegaConf.load(config_path))
+    saved = upgrade(OmegaConf.to_container(OmegaConf.load(config_path)))  # an older srl's keys, in today's
+    cfg = OmegaConf.merge(OmegaConf.structured(schema()), saved)
     validate(cfg)
     OmegaConf.set_readonly(cfg, True)
     made = make_env(cfg, cfg.seed + EVAL_SEED_OFFSET, evaluation=True)

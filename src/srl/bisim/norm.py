@@ -2,12 +2,13 @@
 
     M      = c_R / (2 (1 - c_T))                      radius of the ball every embedding can live in
     phi   <- phi / max(1, ||phi||_2 / M)               radial projection (embeddings and predicted means)
-    r_int  = min( 1/2 mean_d (mu(phi(s), a)_d - phi(s')_d)^2, r_max )     intrinsic reward, added as w r_int
+    r_int  = 1/2 min( mean_d (mu(phi(s), a)_d - phi(s')_d)^2, r_max )     intrinsic reward, added as w r_int
     L_ID   = w mean_b ||a - g([phi(s), phi(s')])||_1 / |A|                  inverse-dynamics regulariser
 
 Why the radius: with rewards in [0, 1] the bisimulation metric's diameter is at most c_R / (1 - c_T), so
 embeddings that realise it fit in a ball of half that. The Kemertas objective (``agents/objectives/kemertas.py``)
-uses all four, the SAC backbone's normed encoder the projection.
+uses the projection, the SAC backbone's normed encoder too; the intrinsic reward and inverse dynamics are open to
+every objective with a latent model (``agents/objectives/extras.py``).
 """
 
 import torch
@@ -27,11 +28,20 @@ def project_to_ball(z, radius):
     return z / torch.clamp(norms / radius, min=1.0)
 
 
+IR_ORDERS = ("clip_then_half", "half_then_clip")
+
+
 @torch.no_grad()
-def intrinsic_reward(predicted_next, next_latent, clip=0.1):
-    """The forward model's error as a curiosity bonus, per row, clipped at ``clip`` (before its weight)."""
-    error = 0.5 * (predicted_next - next_latent).pow(2).mean(-1)
-    return error.clamp(max=clip)
+def intrinsic_reward(predicted_next, next_latent, clip=0.1, order="clip_then_half"):
+    """The forward model's error as a curiosity bonus, per row, before its weight: their compute_curiosity_reward
+    clips the mean squared error at ``clip`` and then halves it (``0.5 * mse.clamp(max=IR_max)``, so at most
+    clip / 2); ``half_then_clip`` is the order this code had before, capped at ``clip``."""
+    mse = (predicted_next - next_latent).pow(2).mean(-1)
+    if order == "clip_then_half":
+        return 0.5 * mse.clamp(max=clip)
+    if order == "half_then_clip":
+        return (0.5 * mse).clamp(max=clip)
+    raise ValueError(f"order={order!r} is not one of {', '.join(IR_ORDERS)}")
 
 
 class InverseDynamics(nn.Module):

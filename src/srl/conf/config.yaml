@@ -7,3 +7,4 @@ defaults:
   - agent: drqv2
   - task: dmc/walker_walk
   - backbone: drqv2  # after the task: backbone=sac sets its own learning rates and widths
+  - variant: null  # a named combination of a method's keys (conf/variant/): variant=srl_their_update

@@ -6,8 +6,8 @@ description: >-
 axes:
   seed: [1, 2, 3]
   setting:
-    cartpole: [task=gym/continuous_cartpole, num_train_frames=8000, "stddev_schedule=linear(1.0,0.1,2666)"]
-    pendulum: [task=gym/sparse_pendulum, num_train_frames=12000, "stddev_schedule=linear(1.0,0.1,4000)"]
+    cartpole: [task=gym/continuous_cartpole, num_train_frames=8000]
+    pendulum: [task=gym/sparse_pendulum, num_train_frames=12000]
   noise_dims: [1, 2, 3]
   agent: [drqv2, srl, dbc, kemertas, mico, simsr, rap, deepmdp]
 overrides: [backbone=sac, batch_size=128, hidden_dim=256, keep_weights_every_frames=2000]

@@ -35,7 +35,7 @@ from srl.config import _is_config_key, load_config
 from srl.errors import UserError
 
 OWN_FOLDERS = ("task", "agent", "seed")  # axes the run directory already spells out
-GROUPS = ("task", "agent", "backbone")
+GROUPS = ("task", "agent", "backbone", "variant")
 
 
 @dataclass

@@ -85,8 +85,12 @@ class Backbone:
         loss = None
         for objective in self.objectives:
             objective_loss, objective_metrics = objective.loss(self, encoded, batch, step)
+            extra_loss, extra_metrics = objective.extras_loss(self, encoded, batch)  # Kemertas et al.'s ID
+            if extra_loss is not None:
+                objective_loss = objective_loss + extra_loss
             loss = objective_loss if loss is None else loss + objective_loss
             metrics.update(objective_metrics)
+            metrics.update(extra_metrics)
         return loss
 
     def learn(self, encode, critic_pass, batch, step, metrics, steps=None):

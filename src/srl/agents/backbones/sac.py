@@ -24,12 +24,14 @@ init_steps, steps the actor and the targets every update; the actor reads the en
 the objectives' encoder steps (``sac.fresh_actor_latent``); an objective steps the encoder a second time,
 after the critic (its ``encoder_step``); log pi carries their capped tanh correction (``sac.log_det``) and is
 that of the action on the environment's scale (``sac.action_scale``: the pendulum's torques of [-2, 2] add
--log 2 per action dimension, which moves the entropy the temperature steers to). Different from DBC on pixels,
+-log 2 per action dimension, which moves the entropy the temperature steers to), and the objectives' latent and
+inverse models read the action on that scale too (``sac.objective_action_scale``), as theirs read the torque. Different from DBC on pixels,
 by choice: its actor has a Linear-LayerNorm head of its own over the shared convs (here actor and critic share
 the whole encoder, as Kemertas' MLP encoders do), and its convs see obs / 255 without the -0.5 shift.
 """
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -69,8 +71,12 @@ class SACConfig:
                               "scale (their pendulum: torques of [-2, 2], its preset sets 2)", above=0)
     log_det: str = key("capped", "the tanh correction: capped, their log(relu(1 - a^2) + 1e-6), or exact",
                        choices=("capped", "exact"))
+    objective_action_scale: bool = key(True, "the objectives' latent models and inverse dynamics read the action "
+                                       "on the environment's scale, a x action_scale, as their models read the "
+                                       "pendulum's torques; false: the policy's [-1, 1]")
     # Keys added after runs were made: the value such a run had (the trainer's resume check).
-    ABSENT_MEANS = {"cadence": "updates", "fresh_actor_latent": False, "action_scale": 1.0, "log_det": "exact"}
+    ABSENT_MEANS = {"cadence": "updates", "fresh_actor_latent": False, "action_scale": 1.0, "log_det": "exact",
+                    "objective_action_scale": False}
 
 
 
@@ -142,6 +148,8 @@ class SACAgent(Backbone):
         self.actor = SACActor(cfg.feature_dim, action_dim, cfg.hidden_dim, sac.log_det).to(self.device)
         # log pi of the action on the environment's scale (their pendulum's torque): -|A| log scale.
         self.log_prob_offset = action_dim * math.log(sac.action_scale)
+        # What their transition and inverse models read: the torque itself (their pendulum's actions are in [-2, 2]).
+        self.objective_action_scale = sac.action_scale if sac.objective_action_scale else 1.0
         self.critic = SACCritic(cfg.feature_dim, action_dim, cfg.hidden_dim).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.temperature = Temperature(sac.init_temperature).to(self.device)
@@ -193,6 +201,20 @@ class SACAgent(Backbone):
         action = dist.mode if eval_mode else dist.rsample()[0]
         action = action.float().cpu().numpy()
         return action if batched else action[0]
+
+    # --- the objectives see the action on the environment's scale ---
+    def on_env_scale(self, batch):
+        if self.objective_action_scale == 1.0:
+            return batch
+        scale = self.objective_action_scale
+        window = None if batch.window_action is None else batch.window_action * scale
+        return dataclasses.replace(batch, action=batch.action * scale, window_action=window)
+
+    def objective_loss(self, encoded, batch, step, metrics):
+        return super().objective_loss(encoded, self.on_env_scale(batch), step, metrics)
+
+    def reward_bonus(self, obs, action, next_obs):
+        return super().reward_bonus(obs, action * self.objective_action_scale, next_obs)
 
     # --- learning ---
     def update(self, batch, step):

@@ -58,3 +58,8 @@ class Objective(nn.Module, metaclass=abc.ABCMeta):
     def reward_bonus(self, agent, obs, action, next_obs):
         """An intrinsic reward for one transition (stacked observations of one env step), as a float."""
         return 0.0
+
+    def extras_loss(self, agent, encoded, batch):
+        """A loss the backbone adds to this objective's, with its metrics: Kemertas et al.'s inverse dynamics for
+        the objectives that take it (``objectives/extras.py``); ``(None, {})`` otherwise."""
+        return None, {}

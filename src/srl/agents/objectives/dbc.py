@@ -23,6 +23,7 @@ import torch
 import torch.nn.functional as F
 
 from srl.agents.objectives.base import ENCODER_STEPS, Objective
+from srl.agents.objectives.extras import WithExtras
 from srl.agents.objectives.latents import LATENTS, LatentSpace
 from srl.agents.objectives.srl import DISTANCES
 from srl.agents.registry import Method, register
@@ -50,7 +51,7 @@ class DBCConfig:
     model_batch_size: int = key(0, "rows whose next observation trains the model (0 = all, as DBC)", least=0)
 
 
-class DBCObjective(Objective):
+class DBCObjective(WithExtras, Objective):
     name = "dbc"
     window = 1  # the immediate reward r_t
     window_obs = 1  # s_{t+1}, the transition model's target
@@ -66,6 +67,7 @@ class DBCObjective(Objective):
         dim = self.latent.dim
         self.model = LatentModel(dim, action_dim, dbc.model_hidden_dim, probabilistic=dbc.model == "probabilistic")
         self.reward_decoder = reward_head(dim)
+        self.attach_extras(cfg, dim, action_dim)  # Kemertas et al.'s IR and ID, off unless extras.* asks
 
     def loss(self, agent, encoded, batch, step):
         z = self.embed(encoded)
@@ -101,6 +103,10 @@ class DBCObjective(Objective):
         """The transition model's target sg(z(s_{t+1}))."""
         return self.latent.frozen(agent, obs)
 
+    def embed_obs(self, agent, obs, augment=True):
+        """z of other observations, with gradient unless under no_grad (the extras' inverse model and bonus)."""
+        return self.latent.encode(agent, obs, augment)
+
     def bisim_loss(self, z, reward, mu, sigma, perm=None):
         perm = pair_permutation(z.shape[0], device=z.device) if perm is None else perm
         if self.distance == "huber_elementwise":
@@ -124,4 +130,4 @@ register(Method(name="dbc", section=DBCConfig, diagnostic="dbc_loss",
                 summary="bisimulation with the reward difference, a probabilistic model and a reward decoder "
                         "(Zhang et al. 2021)",
                 objectives=lambda cfg, repr_dim, action_dim: [DBCObjective(cfg, repr_dim, action_dim)],
-                absent_means={"encoder_step": "summed"}))
+                takes_extras=True, absent_means={"encoder_step": "summed"}))

@@ -7,8 +7,10 @@ On top of DBC's losses (srl/agents/objectives/dbc.py), with M = c_R / (2 (1 - c_
     d_P    = sqrt(||mu_i - mu_j||_p^2 + ||sigma_i - sigma_j||_p^2)   for distance l1 (p = 1) or l2 (p = 2);
              smoothL1(mu_i, mu_j) (+ smoothL1(sigma_i, sigma_j)) per dimension for huber_elementwise
              ("huber", their default; DBC's sqrt form differs from it)
-    L      = coef L_bisim + L_T + L_R + w_ID mean |a_t - g([z, z(s_{t+1})])|        (ID: gradient through both z)
-    r     <- r + w_IR min(1/2 mean_d (mu(z(s), a) - z(s'))_d^2, r_max)              before storage, every step
+    L      = coef L_bisim + L_T + L_R
+
+with their intrinsic reward and inverse dynamics on top (``extras.*``, srl/agents/objectives/extras.py), on by
+default for this method where the task preset gives their weights (the gym tasks), and open to srl and dbc too.
 
 On the SAC backbone the projection is part of the encoder, as in their code, so critic, actor and targets
 see the projected embedding. On the DrQ-v2 backbone it applies to the objective's latent only: by default the
@@ -16,8 +18,7 @@ critic trunk before its tanh (their encoder, DBC's, ends in LN(Linear(h)) with n
 bound; ``kemertas_outside_ball`` logs the fraction of the batch it moved. The tanh trunk's latent has a norm
 of at most sqrt(feature_dim) (7.1), inside any radius from 7.1 up (50 at the defaults), so that combination is
 refused rather than left a silent no-op. Like DBC, their encoder steps a second time, after the critic
-(``kemertas.encoder_step=after``; RobustBisimulation agent/bisim_agent.py ``update``). Their inverse-dynamics model keeps its own Adam setting
-(lr 1e-4, weight decay 1e-5) as a parameter group of the objectives' optimiser.
+(``kemertas.encoder_step=after``; RobustBisimulation agent/bisim_agent.py ``update``).
 Not reproduced: the projection of the probabilistic model's samples (only its mean is projected), their
 psi-encoder and annealing variants of the intrinsic reward (off in their runs), and the broken
 ``normalize_by_mu_bd`` path of their train.py (docs/decisions.md#d36).
@@ -35,7 +36,7 @@ from srl.agents.objectives.latents import LATENTS
 from srl.agents.registry import Method, register
 from srl.errors import UserError
 from srl.schema import key
-from srl.bisim.norm import InverseDynamics, intrinsic_reward, max_norm, project_to_ball
+from srl.bisim.norm import max_norm, project_to_ball
 from srl.bisim.metric import w2_diagonal_gaussian
 
 
@@ -52,10 +53,6 @@ class KemertasConfig(DBCConfig):
     c_t: Optional[float] = key(None, "c_T, the weight of the transition distance; null = the discount (DBC's)")
     max_norm: bool = key(False, "project embeddings and predicted means onto the ball of radius c_R / (2 (1 - c_T)) "
                          "(their normed variant)")
-    ir_weight: float = key(0.0, "w_IR of the forward-model intrinsic reward (their gym presets: 2.0 cartpole, "
-                           "0.1 pendulum)", least=0)
-    ir_max: float = key(0.1, "the intrinsic reward's clip", least=0)
-    id_weight: float = key(0.0, "weight of the inverse-dynamics regulariser (1.0 cartpole, 0.1 pendulum)", least=0)
 
 
 def check(cfg):
@@ -89,17 +86,6 @@ class KemertasObjective(DBCObjective):
         self.c_r = kem.c_r
         self.c_t = cfg.discount if kem.c_t is None else kem.c_t
         self.radius = max_norm(self.c_r, self.c_t) if kem.max_norm else None
-        self.ir_weight, self.ir_max, self.id_weight = kem.ir_weight, kem.ir_max, kem.id_weight
-        self.gives_reward_bonus = self.ir_weight > 0
-        self.inverse = InverseDynamics(self.latent.dim, action_dim) if self.id_weight > 0 else None
-
-    def param_groups(self, lr):
-        """Their inverse-dynamics model has its own Adam setting (lr 1e-4, weight decay 1e-5, their agent/bisim_agent.py)."""
-        if self.inverse is None:
-            return super().param_groups(lr)
-        inverse = set(self.inverse.parameters())
-        rest = [p for p in self.parameters() if p.requires_grad and p not in inverse]
-        return [{"params": rest}, {"params": list(self.inverse.parameters()), "lr": 1e-4, "weight_decay": 1e-5}]
 
     def project(self, x):
         return x if self.radius is None else project_to_ball(x, self.radius)
@@ -122,6 +108,9 @@ class KemertasObjective(DBCObjective):
     def next_latent(self, agent, obs):
         return self.project(super().next_latent(agent, obs))
 
+    def embed_obs(self, agent, obs, augment=True):
+        return self.project(super().embed_obs(agent, obs, augment))
+
     def transition_distance(self, mu, sigma, perm):
         if self.distance == "huber_elementwise":  # their code: smooth-L1 of the means (+ of the stds), per dimension
             distance = F.smooth_l1_loss(mu, mu[perm], reduction="none")
@@ -134,31 +123,16 @@ class KemertasObjective(DBCObjective):
             return w2_diagonal_gaussian(mu, sigma, mu[perm], sigma[perm])
         raise ValueError(f"kemertas.distance={self.distance} is not one of huber_elementwise, l1, l2")
 
-    # --- their additions ---
     def loss(self, agent, encoded, batch, step):
         loss, metrics = super().loss(agent, encoded, batch, step)
         metrics["kemertas_loss"] = metrics.pop("dbc_loss")
         metrics.update(self.outside_ball(encoded))
-        if self.inverse is not None:
-            z = self.embed(encoded)
-            next_z = self.project(self.latent.encode(agent, batch.window_obs[:, 0]).float())
-            inverse_loss = self.inverse.loss(z, next_z, batch.action)
-            loss = loss + self.id_weight * inverse_loss
-            metrics["kemertas_inverse_loss"] = inverse_loss.detach()
         return loss, metrics
-
-    @torch.no_grad()
-    def reward_bonus(self, agent, obs, action, next_obs):
-        obs, next_obs = (torch.as_tensor(o, device=agent.device).unsqueeze(0) for o in (obs, next_obs))
-        action = torch.as_tensor(action, dtype=torch.float32, device=agent.device).unsqueeze(0)
-        z = self.project(self.latent.frozen(agent, obs, augment=False))
-        next_z = self.project(self.latent.frozen(agent, next_obs, augment=False))
-        mu, _ = self.predict(z, action)
-        return self.ir_weight * float(intrinsic_reward(mu, next_z, self.ir_max))
 
 
 register(Method(name="kemertas", section=KemertasConfig, diagnostic="kemertas_loss", check=check,
                 summary="DBC with c_R/c_T weights, a norm constraint, an intrinsic reward and inverse dynamics "
                         "(Kemertas & Aumentado-Armstrong 2021)",
                 objectives=lambda cfg, repr_dim, action_dim: [KemertasObjective(cfg, repr_dim, action_dim)],
-                encoder_radius=encoder_radius, absent_means={"encoder_step": "summed"}))
+                encoder_radius=encoder_radius, takes_extras=True, extras_default=True,
+                absent_means={"encoder_step": "summed"}))

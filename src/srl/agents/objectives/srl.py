@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import torch
 
 from srl.agents.objectives.base import ENCODER_STEPS, Objective
+from srl.agents.objectives.extras import WithExtras
 from srl.agents.objectives.latents import LATENTS, LatentSpace
 from srl.agents.registry import Method, register
 from srl.bisim.metric import latent_distance, pair_permutation, w2_diagonal_gaussian, weak_bisim_target
@@ -68,7 +69,7 @@ def check(cfg):
                         "lower srl.c1 with it")
 
 
-class SRLObjective(Objective):
+class SRLObjective(WithExtras, Objective):
     name = "srl"
     window_obs = 1  # s_{t+1}, the latent model's target
 
@@ -84,6 +85,7 @@ class SRLObjective(Objective):
         self.model = LatentModel(self.latent.dim, action_dim, srl.model_hidden_dim,
                                  probabilistic=srl.model == "probabilistic")
         self.noise = None if srl.eps_mode == "fixed" else NoiseNetwork(self.latent.dim, srl.noise_hidden_dim)
+        self.attach_extras(cfg, self.latent.dim, action_dim)  # Kemertas et al.'s IR and ID: Figure 12's grid only
 
     def loss(self, agent, encoded, batch, step):
         z = self.latent(encoded)
@@ -98,6 +100,14 @@ class SRLObjective(Objective):
             loss = loss + noise_loss
             metrics["srl_noise_nll"] = noise_loss.detach()
         return loss, metrics
+
+    def embed(self, encoded):
+        """z of the batch, with gradient (the extras' inverse model reads it)."""
+        return self.latent(encoded)
+
+    def embed_obs(self, agent, obs, augment=True):
+        """z of other observations, with gradient unless under no_grad (the extras' inverse model and bonus)."""
+        return self.latent.encode(agent, obs, augment)
 
     def margin_std(self, z_i, z_j):
         """f_theta as the target uses it: trained through the target (joint), fit by its own NLL (nll), or fixed."""
@@ -153,4 +163,4 @@ class SRLObjective(Objective):
 register(Method(name="srl", section=SRLConfig, diagnostic="srl_loss", check=check,
                 summary="the reward-free weak bisimulation metric: a Gaussian margin, a latent model, a T-step target",
                 objectives=lambda cfg, repr_dim, action_dim: [SRLObjective(cfg, repr_dim, action_dim)],
-                lookahead=lambda cfg: cfg.srl.T, absent_means={"encoder_step": "summed"}))
+                lookahead=lambda cfg: cfg.srl.T, takes_extras=True, absent_means={"encoder_step": "summed"}))

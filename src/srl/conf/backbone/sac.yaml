@@ -8,3 +8,4 @@ hidden_dim: 256
 critic_target_tau: 0.005
 nstep: 1
 update_every_steps: 1
+stddev_schedule: null  # SAC's policy learns its own std: a schedule would act on nothing, and is refused
