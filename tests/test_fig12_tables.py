@@ -1,0 +1,71 @@
+"""benchmarks/fig12_tables.py: per-seed rows from run directories on disk, and the page's table from them."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "benchmarks" / "fig12_tables.py"
+
+
+def fake_run(root, setting, n, method, agent, seed, returns, frames_per_eval=2000):
+    """A run directory as `srl sweep experiment=fig12_cpu` lays it out: config.yaml and eval.csv."""
+    run = root / f"{setting}_noise_dims{n}_{method}" / "gym" / "continuous_cartpole" / f"{agent}_sac" / f"seed{seed}"
+    run.mkdir(parents=True)
+    (run / "config.yaml").write_text(yaml.safe_dump({
+        "task_name": "gym/continuous_cartpole", "seed": seed, "noise_dims": n, "num_eval_episodes": 20,
+        "num_train_frames": frames_per_eval * len(returns), "agent": {"name": agent}}))
+    with open(run / "eval.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["frame", "episode_reward"])
+        writer.writerows([(frames_per_eval * (k + 1), r) for k, r in enumerate(returns)])
+
+
+def script(*args):
+    done = subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_rows_and_the_table_by_hand(tmp_path):
+    runs = tmp_path / "fig12_cpu"
+    ours = {1: 10.0, 2: 20.0, 3: 30.0, 4: 40.0, 5: 200.0}
+    theirs = {1: 150.0, 2: 160.0, 3: 170.0, 4: 180.0, 5: 190.0}
+    for seed in ours:
+        fake_run(runs, "cartpole", 1, "srl_theirs_ir_id", "srl", seed, [5.0, 200.0, ours[seed]])
+        fake_run(runs, "cartpole", 1, "kemertas", "kemertas", seed, [1.0, 2.0, theirs[seed]])
+    fake_run(runs, "cartpole", 1, "srl_theirs", "srl", 1, [3.0])  # the bare reading: no partner, no comparison
+    out = tmp_path / "rows.csv"
+    script("rows", runs, out)
+    with open(out, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 11
+    row = next(r for r in rows if r["method"] == "srl_theirs_ir_id" and r["seed"] == "2")
+    assert (float(row["final_return"]), float(row["best_return"]), row["frames"]) == (20.0, 200.0, "6000")
+    text = script("table", out, "--reps", "500")
+    line = next(x for x in text.splitlines() if "SRL, their update + IR + ID" in x)
+    assert f"{np.mean(list(ours.values())):.1f} [" in line  # the mean, 60.0
+    assert f"| {np.mean([20.0, 30.0, 40.0]):.1f} [" in line  # the IQM of five: the middle three, 30.0
+    assert "10 20 30 40 200" in line
+    comparison = next(x for x in text.splitlines() if "with their IR + ID" in x)
+    assert f"{60.0 - 170.0:+.1f} [" in comparison and "theirs ahead" in comparison
+    assert "| bare |" not in text
+
+
+def test_overlapping_cells_are_not_separated_and_a_seed_twice_is_refused(tmp_path):
+    runs = tmp_path / "g"
+    for seed, (a, b) in enumerate([(10, 12), (50, 48), (90, 95)], start=1):
+        fake_run(runs, "cartpole", 2, "srl_theirs", "srl", seed, [float(a)])
+        fake_run(runs, "cartpole", 2, "kemertas_norm_only", "kemertas", seed, [float(b)])
+    out = tmp_path / "rows.csv"
+    script("rows", runs, out)
+    text = script("table", out, "--reps", "500")
+    assert next(x for x in text.splitlines() if "| bare |" in x).endswith("| no |")
+    twice = subprocess.run([sys.executable, str(SCRIPT), "table", str(out), str(out)], capture_output=True,
+                           text=True, cwd=ROOT)
+    assert twice.returncode != 0 and "appears twice" in twice.stderr
