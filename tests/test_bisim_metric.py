@@ -82,7 +82,7 @@ def test_two_step_target_by_hand_for_three_pairs():
     assert margin.tolist() == pytest.approx((0.5 + 0.2 * xi0).tolist())
 
 
-@pytest.mark.parametrize("mode", ["consecutive", "mean_margin"])
+@pytest.mark.parametrize("mode", ["consecutive", "mean_margin", "margin_only"])
 def test_alternative_targets_by_hand(mode):
     z = torch.tensor([[0.0, 0.0], [3.0, 4.0]])
     actions = torch.tensor([[[1.0, 0.0], [1.0, 0.0]], [[0.0, 0.0], [0.0, 0.0]]])
@@ -90,7 +90,8 @@ def test_alternative_targets_by_hand(mode):
     noise = lambda z_i, z_j: torch.zeros(z_i.shape[0])  # noqa: E731
     target = weak_bisim_target(z, actions, perm, shift_model, noise, 0.9, 0.5, mode=mode).value
     d1, d2 = math.hypot(2.0, 4.0), math.hypot(1.0, 4.0)  # pair distances after one and two steps
-    expected = 0.5 + 0.9 * d1 + 0.81 * d2 if mode == "consecutive" else 0.5 + 0.9 * 0.5 + 0.81 * d2
+    expected = {"consecutive": 0.5 + 0.9 * d1 + 0.81 * d2, "mean_margin": 0.5 + 0.9 * 0.5 + 0.81 * d2,
+                "margin_only": 0.5 + 0.9 * 0.5}[mode]  # the control: the margins alone, whatever the distances
     assert target.tolist() == pytest.approx([expected, expected], abs=1e-5)
 
 

@@ -224,6 +224,7 @@ def cut(batch, window):
 
 
 @pytest.mark.parametrize("overrides", [["srl.target=consecutive"], ["srl.target=mean_margin"],
+                                       ["srl.target=margin_only"],
                                        ["srl.distance=l1"], ["srl.distance=huber_elementwise"],
                                        ["srl.model=probabilistic"], ["srl.T=3"]])
 def test_every_switch_is_read_by_the_update(overrides):
@@ -365,3 +366,16 @@ def test_unknown_switch_values_are_one_sentence():
         load_config(["agent=srl", "srl.T=0"])
     with pytest.raises(UserError, match="unknown agent"):
         load_config(["agent=nope"])
+
+
+@pytest.mark.parametrize("coef,idle", [(0.0, True), (1.0, False)])
+def test_srl_coef_0_is_the_backbone_with_srls_networks_built_and_idle(coef, idle):
+    """The control of the readings screen: with srl.coef=0 nothing of SRL's loss reaches encoder or critic trunk
+    (its latent model still trains, on frozen latents), so the run pays SRL's cost without its effect."""
+    agent = make("srl", [f"srl.coef={coef}"])
+    batch = window_batch(window=agent.window)
+    agent.objective_loss(encode(agent, batch), batch, 0, {}).backward()
+    reached = [p.grad.abs().sum().item() if p.grad is not None else 0.0
+               for p in [*agent.encoder.parameters(), *agent.critic.trunk.parameters()]]
+    assert (max(reached) == 0.0) == idle
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in agent.objectives[0].model.parameters())

@@ -11,7 +11,7 @@ import torch
 import torch.nn.functional as F
 
 DISTANCES = ("l2", "l1", "huber_elementwise")
-TARGET_MODES = ("unrolled", "consecutive", "mean_margin")
+TARGET_MODES = ("unrolled", "consecutive", "mean_margin", "margin_only")
 
 
 def pair_permutation(batch_size, device=None, generator=None):
@@ -69,7 +69,9 @@ def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=
     * ``unrolled`` (default, docs/decisions.md#d1): sum_{k<T} gamma^k eps_k + gamma^T W_T,
       eps_k = mu_c + xi_k f_theta(z_i^k, z_j^k): the weak operator F_W applied T times;
     * ``consecutive`` (alternative B): eps_0 + sum_{k=1}^{T} gamma^k W_k;
-    * ``mean_margin`` (alternative C): as ``unrolled`` with eps_k = mu_c for k >= 1.
+    * ``mean_margin`` (alternative C): as ``unrolled`` with eps_k = mu_c for k >= 1;
+    * ``margin_only`` (a control, not a reading): sum_{k<T} gamma^k eps_k, no transition term, so the loss only
+      spreads every pair towards the same margin (docs/decisions.md#d19).
 
     ``elementwise`` (for DBC's element-wise distance) uses W2 per dimension, :func:`w2_per_dimension`, and
     returns a (B, D) target whose margins are shared by every dimension (as DBC broadcasts its reward term).
@@ -156,7 +158,20 @@ def mean_margin_target(draw, distances, gamma, mu_c, elementwise):
     return after_step, first
 
 
-_TARGETS = {"unrolled": unrolled_target, "consecutive": consecutive_target, "mean_margin": mean_margin_target}
+def margin_only_target(draw, distances, gamma, mu_c, elementwise):
+    """The control: T^(k) = sum_{l<k} gamma^l eps_l, the margins without any W (the model still trains, unread)."""
+    margins = torch.zeros(distances[0].shape[0], device=distances[0].device, dtype=distances[0].dtype)
+    after_step, first = [], None
+    for k, w in enumerate(distances):
+        eps = draw(k)
+        first = eps if first is None else first
+        margins = margins + gamma**k * eps
+        after_step.append(_shared(margins, torch.zeros_like(w), elementwise))
+    return after_step, first
+
+
+_TARGETS = {"unrolled": unrolled_target, "consecutive": consecutive_target, "mean_margin": mean_margin_target,
+            "margin_only": margin_only_target}
 
 
 # --- the rest of the behavioural-metric family (MICo, SimSR, RAP, DeepMDP) ---

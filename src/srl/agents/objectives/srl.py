@@ -21,7 +21,8 @@ from srl.agents.objectives.base import ENCODER_STEPS, Objective
 from srl.agents.objectives.extras import WithExtras
 from srl.agents.objectives.latents import LATENTS, LatentSpace
 from srl.agents.registry import Method, register
-from srl.bisim.metric import latent_distance, pair_permutation, w2_diagonal_gaussian, weak_bisim_target
+from srl.bisim.metric import (TARGET_MODES, latent_distance, pair_permutation, w2_diagonal_gaussian,
+                              weak_bisim_target)
 from srl.errors import UserError
 from srl.nets.latent_model import LatentModel
 from srl.nets.noise import NoiseNetwork
@@ -48,8 +49,9 @@ class SRLConfig:
                             "Adam step after or before the critic's", choices=ENCODER_STEPS)
     distance: str = key("l2", "d(z_i, z_j): L2 (appendix D.1), L1, or DBC's element-wise smooth-L1 with "
                         "per-dimension W2 and shared margins", choices=DISTANCES)
-    target: str = key("unrolled", "the target: T unrolled steps, consecutive pairs, or the mean margin",
-                      choices=("unrolled", "consecutive", "mean_margin"))
+    target: str = key("unrolled", "the target: T unrolled steps, consecutive pairs, the mean margin, or "
+                      "margin_only, the control without the transition term (a pure spreading force)",
+                      choices=TARGET_MODES)
     eps_mode: str = key("joint", "f_theta: trained jointly through the target, fixed at fixed_sigma, or fit by "
                         "its own Gaussian NLL", choices=("joint", "fixed", "nll"))
     fixed_sigma: float = key(0.1, "the margin's std when eps_mode=fixed", least=0)

@@ -1,0 +1,32 @@
+description: >-
+  Does some reading of SRL keep it from slowing its backbone? The quickstart
+  setting (cartpole swing-up from states, hidden 256, the exploration std decaying over 25k frames, 60k frames),
+  seeds 1-3, one switch changed at a time from SRL's default, beside DrQ-v2 alone and two controls: srl.coef=0
+  (SRL's networks built and idle: the cost without the effect) and srl.target=margin_only (no transition term:
+  a pure spreading force). 19 readings x 3 seeds, seeds first: 57 runs, about 3.5 h on 2 cores (19 a seed).
+  Then `srl stats runs/srl_readings` and `srl probe runs/srl_readings`.
+axes:
+  seed: [1, 2, 3]
+  reading:
+    drqv2: [agent=drqv2]
+    default: [agent=srl]
+    coef0: [agent=srl, srl.coef=0]
+    margin_only: [agent=srl, srl.target=margin_only]
+    latent_head: [agent=srl, srl.latent=head]
+    latent_encoder: [agent=srl, srl.latent=encoder]
+    latent_pretanh: [agent=srl, srl.latent=pretanh]
+    coef05: [agent=srl, srl.coef=0.5]
+    coef01: [agent=srl, srl.coef=0.1]
+    step_before: [agent=srl, srl.encoder_step=before]
+    mean_margin: [agent=srl, srl.target=mean_margin]
+    consecutive: [agent=srl, srl.target=consecutive]
+    eps_nll: [agent=srl, srl.eps_mode=nll]
+    eps_fixed: [agent=srl, srl.eps_mode=fixed]
+    probabilistic: [agent=srl, srl.model=probabilistic]
+    T1: [agent=srl, srl.T=1]
+    T3: [agent=srl, srl.T=3]
+    mu_c02: [agent=srl, srl.mu_c=0.2, srl.c1=0.1]
+    huber: [agent=srl, srl.distance=huber_elementwise]
+overrides: [task=dmc/cartpole_swingup, obs=states, frame_stack=1, hidden_dim=256, num_train_frames=60000,
+            eval_every_frames=10000, num_eval_episodes=5, "stddev_schedule=linear(1.0,0.1,25000)"]
+resources: {cpus: 1, gpus: 0, memory_gb: 2}
