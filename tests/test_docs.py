@@ -20,7 +20,8 @@ def _anchors(page):
 
 def _cited_files():
     sources = [p for p in (ROOT / "src" / "srl").rglob("*") if p.suffix in (".py", ".yaml") and p.is_file()]
-    return sources + [ROOT / "README.md"]
+    tests = [p for p in (ROOT / "tests").rglob("*.py") if p.name != "test_docs.py"]  # it spells the patterns out
+    return sources + tests + [ROOT / "README.md", ROOT / "pyproject.toml"]
 
 
 @pytest.mark.slow

@@ -1,4 +1,4 @@
-"""Kemertas' sparse Gym tasks (spec/algorithms.md 6.4): dynamics by hand, sparse rewards, limits, noise, runs."""
+"""Kemertas' sparse Gym tasks (docs/suites.md): dynamics by hand, sparse rewards, limits, noise, runs."""
 
 import csv
 import math

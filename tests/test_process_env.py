@@ -78,7 +78,7 @@ def _episode(env, actions):
 
 @pytest.mark.slow
 def test_train_and_eval_envs_of_two_suites_rendering_alternately_match_each_alone():
-    """The pitfall of spec/envs.md 5: gymnasium-MuJoCo envs in one process draw into each other's contexts."""
+    """The pitfall of docs/suites.md (Rendering): gymnasium-MuJoCo envs in one process draw into each other's contexts."""
     from srl.config import load_config
     from srl.envs import make_env
 

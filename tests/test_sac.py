@@ -62,7 +62,7 @@ def test_the_critic_target_and_loss_by_hand():
         noise = torch.randn_like(dist.mean)  # the draw rsample makes
         u = dist.mean + noise * dist.log_std.exp()
         next_action = torch.tanh(u)
-        log_prob = dist.log_prob_of_pre_squash(u) - math.log(2.0)  # the pendulum's torque scale, as [KEM]
+        log_prob = dist.log_prob_of_pre_squash(u) - math.log(2.0)  # the pendulum's torque scale, as Kemertas et al.'s code
         q1t, q2t = twin.critic_target(twin.encoder_target(b.next_obs), next_action)
         target = b.reward + b.discount * (torch.min(q1t, q2t) - 0.01 * log_prob)
         q1, q2 = twin.critic(twin.encoder(b.obs), b.action)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from srl.bisim import finite, theory
-from srl.bisim.finite import (Chain, bisim_operator, constant_margin, contraction_ratio, fixed_point, random_mdp,
+from srl.bisim.finite import (bisim_operator, chain_of, constant_margin, contraction_ratio, fixed_point, random_mdp,
                               random_metric, random_policy, reward_gap, slack_margin, value, w1)
 from srl.bisim.wasserstein import _check_distributions
 
@@ -68,7 +68,7 @@ def random_coupling(rng, p, q, sweeps=200):
 
 
 def random_chain(rng, family, n=5, m=3):
-    return Chain.from_mdp(random_mdp(n, m, rng, family), random_policy(n, m, rng))
+    return chain_of(random_mdp(n, m, rng, family), random_policy(n, m, rng))
 
 
 # ------------------------------------------------------------------------------------------------ Wasserstein-1

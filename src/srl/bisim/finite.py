@@ -92,6 +92,12 @@ def induced(mdp, pi):
     return np.einsum("sa,sat->st", pi, mdp.P), np.einsum("sa,sa->s", pi, mdp.R)
 
 
+def chain_of(mdp, pi):
+    """The :class:`Chain` of ``mdp`` under ``pi`` (its W_1 LPs built once, reused by every operator application);
+    here, not in wasserstein.py, so that the LP module knows nothing of MDPs and the imports run one way."""
+    return Chain(*induced(mdp, pi))
+
+
 def value(P_pi, r_pi, gamma):
     """``V^pi`` solving the Bellman equation ``V = r^pi + gamma P^pi V``, i.e. ``(I - gamma P^pi) V = r^pi``."""
     P_pi = np.asarray(P_pi, dtype=float)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from srl.bisim.finite import (Chain, constant_margin, fixed_point, random_mdp, random_metric, random_policy,
+from srl.bisim.finite import (chain_of, constant_margin, fixed_point, random_mdp, random_metric, random_policy,
                               reward_gap, slack_margin, value)
 
 
@@ -109,7 +109,7 @@ def check(n_mdps=50, n_states=6, n_actions=3, gamma=0.9, seed=0, families=("dens
         for index in range(n_mdps):
             rng = _mdp_rng(seed, family, index)
             mdp = random_mdp(n_states, n_actions, rng, family)
-            chain = Chain.from_mdp(mdp, random_policy(n_states, n_actions, rng))
+            chain = chain_of(mdp, random_policy(n_states, n_actions, rng))
             V = value(chain.P, chain.r, gamma)
             gap = reward_gap(chain.r)
             value_gap = np.abs(V[:, None] - V[None, :])[upper]

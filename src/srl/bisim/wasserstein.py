@@ -64,12 +64,6 @@ class Chain:
         self.r = None if r_pi is None else np.asarray(r_pi, dtype=float)
         self._lps = {}
 
-    @classmethod
-    def from_mdp(cls, mdp, pi):
-        from srl.bisim.finite import induced
-
-        return cls(*induced(mdp, pi))
-
     def _lp(self, symmetric):
         if symmetric not in self._lps:
             n = self.n
