@@ -15,6 +15,10 @@ def test_doctor_renders_dmc_and_names_the_backend(tmp_path):
     for suite in ("dmc", "metaworld", "adroit"):
         assert f"{suite}: rendered a 3x84x84 uint8 frame" in result.stdout, suite
     assert "mujoco" in result.stdout and "3.3.0" in result.stdout
+    from srl.utils.precision import cpu_has_native_bf16  # what this CPU does with bf16, said either way
+
+    said = "bf16 native" if cpu_has_native_bf16() else "bf16 emulated"
+    assert said in result.stdout and (cpu_has_native_bf16() or "pass precision=fp32 here" in result.stdout)
     assert f"dmc backgrounds: none, shapes, noise, video frames written to {tmp_path}" in result.stdout
     frames = [iio.imread(tmp_path / f"background_{kind}.png") for kind in ("none", "shapes", "noise", "video")]
     assert all(frame.shape == (84, 84, 3) for frame in frames)

@@ -80,6 +80,12 @@ def doctor(out=None):
     import torch
 
     print(f"  {'cuda':<20} {torch.cuda.get_device_name(0) if torch.cuda.is_available() else 'not available'}")
+    from srl.utils.precision import bf16_warning
+
+    slow = bf16_warning("bf16", "cpu")
+    print(f"  {'cpu':<20} {torch.backends.cpu.get_cpu_capability()}, bf16 {'emulated' if slow else 'native'}")
+    if slow:
+        print(slow)
     failures = 0
     for suite, (module, install, probe) in SUITE_PROBES.items():
         try:

@@ -12,6 +12,7 @@ contents :mod:`srl.train.state`'s and the round's timers :mod:`srl.train.timing`
 
 import math
 import os
+import sys
 import time
 
 import numpy as np
@@ -28,6 +29,7 @@ from srl.train.rundir import check_resumable, run_directory
 from srl.train.runinfo import write_run_info
 from srl.train.state import Progress, restore, snapshot
 from srl.train.timing import Clock, Sums
+from srl.utils.precision import bf16_warning
 
 __all__ = ["Trainer", "device_pipeline", "resolve_device", "run_directory"]
 
@@ -86,6 +88,9 @@ class Trainer:
     def run(self):
         """Train (or resume) until ``num_train_frames``; return the run directory."""
         self._check_run_dir()
+        slow = bf16_warning(self.cfg.precision, self.device)
+        if slow:  # said whatever ``quiet`` is: it costs a run most of its speed
+            print(slow, file=sys.stderr)
         if self.parts is None:
             self._build()  # environments first: a missing suite or GL backend fails before any file is written
         try:
