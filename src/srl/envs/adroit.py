@@ -198,6 +198,7 @@ class AdroitEnv(gym.Env):
 
     # --- gymnasium API ---
     def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)  # gymnasium's own np_random too, as its env checker expects (ours seed below)
         if seed is not None:
             self._seed(seed)
         self._frames = self._steps = self._success_steps = self._success_frames = 0

@@ -111,6 +111,7 @@ class DMCEnv(gym.Env):
 
     # --- gymnasium API ---
     def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)  # gymnasium's own np_random too, as its env checker expects (ours seed below)
         if seed is not None:
             self._random_state().seed(seed)
             for part in (self._noise, self._background):

@@ -193,6 +193,7 @@ class GymSparseEnv(gym.Env):
 
     # --- gymnasium API ---
     def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)  # gymnasium's own np_random too, as its env checker expects (ours seed below)
         if seed is not None:
             self._seed(seed)
         self._steps = 0

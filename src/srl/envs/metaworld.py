@@ -142,6 +142,7 @@ class MetaWorldEnv(gym.Env):
 
     # --- gymnasium API ---
     def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)  # gymnasium's own np_random too, as its env checker expects (ours seed below)
         if seed is not None:
             # MetaWorld's reset ignores its seed argument; seed() reseeds the task choice (not the pool).
             self._env.unwrapped.seed(seed)
