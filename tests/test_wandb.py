@@ -113,3 +113,25 @@ def test_use_wandb_without_wandb_is_refused_in_one_sentence(monkeypatch):
         load_config(["use_wandb=true"])
     message = str(info.value)
     assert 'pip install -e ".[wandb]"' in message and "\n" not in message
+
+
+@pytest.mark.slow
+def test_a_run_killed_between_checkpoints_shows_each_frame_once(tmp_path, offline):
+    """Killed after frame 300 with its last checkpoint at 200, then relaunched: wandb holds each frame once."""
+    pytest.importorskip("wandb")
+    import shutil
+
+    args = TINY + [f"runs_dir={tmp_path / 'runs'}"]
+    run_dir = Trainer(load_config(args + ["num_train_frames=200"]), quiet=True).run()
+    shutil.copy(run_dir / "checkpoint.pt", tmp_path / "at200.pt")
+    Trainer(load_config(args + ["num_train_frames=300"]), quiet=True).run()  # wandb gets frames 200 to 300
+    shutil.copy(tmp_path / "at200.pt", run_dir / "checkpoint.pt")  # as if killed at 300 before a checkpoint
+    Trainer(load_config(args + ["num_train_frames=400"]), quiet=True).run()  # resumes at 200
+    launches = sorted((run_dir / "wandb").glob("offline-run-*"))
+    assert len(launches) == 3
+    train = [row["frame"] for launch in launches for row in read_run(launch)[2] if "train/episode_reward" in row]
+    evals = [row["frame"] for launch in launches for row in read_run(launch)[2] if "eval/episode_reward" in row]
+    with open(run_dir / "train.csv", newline="") as f:
+        csv_frames = [int(float(row["frame"])) for row in csv.DictReader(f)]
+    assert len(train) == len(set(train)) and sorted(train) == csv_frames  # each frame once, every frame there
+    assert evals == sorted(set(evals)) and evals[-1] >= 400

@@ -2,11 +2,14 @@
 
 A CSV file gains columns when a new key appears (the file is rewritten with the wider header), so rows
 logged before the first update and after it share one file. On resume the files are cut back to the rows
-the checkpoint had seen, and TensorBoard purges events past the resumed frame; wandb cannot, so it keeps them
-and gets those frames again.
+the checkpoint had seen, and TensorBoard purges events past the resumed frame. wandb keeps what it was sent,
+so a resumed run sends it only rows past the last frame it had logged of each kind (``<run_dir>/wandb/logged.json``,
+rewritten after every row): a run killed between checkpoints shows each frame once. On the CPU the rows it skips
+are the ones it logged before, bit for bit.
 """
 
 import csv
+import json
 import os
 import secrets
 from pathlib import Path
@@ -72,6 +75,9 @@ class Logger:
 
             self._tb = SummaryWriter(str(Path(run_dir) / "tb"), purge_step=resume_frame)
         self._wandb = open_wandb(run_dir, **wandb) if wandb is not None else None
+        self._logged_path = Path(run_dir) / "wandb" / "logged.json"
+        self._logged = json.loads(self._logged_path.read_text()) if wandb is not None and self._logged_path.exists() else {}
+        self._logged_before = dict(self._logged)  # frames wandb holds from before this launch, per kind
 
     def log(self, kind, row):
         getattr(self, kind).write(row)
@@ -85,8 +91,12 @@ class Logger:
         if self._tb is not None:
             for key, value in scalars.items():
                 self._tb.add_scalar(key, value, row["frame"])
-        if self._wandb is not None:
+        if self._wandb is not None and row["frame"] > self._logged_before.get(kind, -1):
             self._wandb.log({**scalars, "frame": row["frame"]})
+            self._logged[kind] = row["frame"]
+            partial = self._logged_path.with_suffix(".partial")
+            partial.write_text(json.dumps(self._logged))
+            os.replace(partial, self._logged_path)
 
     def state(self):
         return {"train_rows": len(self.train), "eval_rows": len(self.eval)}
