@@ -250,3 +250,30 @@ def test_make_agent_fuses_what_the_config_asks_for():
         assert (agent.actor.fusion is not None) == fused and (agent.critic.fusion is not None) == fused
         if fused:
             assert agent.actor.fusion.state_encoder[0].in_features == 24
+
+
+@pytest.mark.parametrize("backbone", ["drqv2", "sac"])
+def test_agent_none_is_the_backbone_alone_as_agent_drqv2_is(tmp_path, backbone):
+    """The name that reads right on both backbones trains exactly what the first name does, in its own folder."""
+    from srl.agents import make_agent
+    from srl.train.rundir import run_directory
+
+    task = ["task=gym/continuous_cartpole", f"backbone={backbone}", *SMALL]
+    agents, folders = [], []
+    for name in ("none", "drqv2"):
+        torch.manual_seed(0)
+        cfg = load_config([f"agent={name}", *task])
+        agents.append(make_agent(cfg, (4,), torch.float32, 1, "cpu"))
+        folders.append(run_directory(cfg).parent.name)
+    g = torch.Generator().manual_seed(1)
+    batch = Batch(obs=torch.randn(8, 4, generator=g), action=torch.rand(8, 1, generator=g) * 2 - 1,
+                  reward=torch.rand(8, 1, generator=g), discount=torch.full((8, 1), 0.99),
+                  next_obs=torch.randn(8, 4, generator=g))
+    for agent in agents:
+        torch.manual_seed(3)
+        agent.update(copy.deepcopy(batch), 10_000)
+    for module in ("encoder", "critic", "actor"):
+        first, second = params(getattr(agents[0], module)), params(getattr(agents[1], module))
+        assert first.keys() == second.keys() and all(torch.equal(first[k], second[k]) for k in first), module
+    suffix = "" if backbone == "drqv2" else "_sac"
+    assert folders == [f"none{suffix}", f"drqv2{suffix}"] and not agents[0].objectives

@@ -13,7 +13,7 @@ from srl.data.replay import Batch
 from srl.envs import proprio_dim
 from srl.errors import UserError
 
-AGENTS = tuple(methods())
+AGENTS = tuple(name for name in methods() if name != "drqv2")  # agent=none's first name (test_agent.py)
 TASKS = ("dmc/walker_walk", "metaworld/pick-place", "adroit/door", "gym/sparse_pendulum")
 SMALL = ["hidden_dim=32", "feature_dim=16", "batch_size=4"]
 

@@ -55,7 +55,7 @@ def register(method):
 
 
 def methods():
-    """Every registered method by name: the backbone alone (``drqv2``) first, then by name, whatever order the
+    """Every registered method by name: the backbone alone (``none``, ``drqv2``) first, then by name, whatever order the
     modules happened to be imported in (the generated keys reference must not depend on it)."""
     global _discovered
     if not _discovered:
@@ -64,11 +64,18 @@ def methods():
             package = importlib.import_module(package_name)
             for module in pkgutil.iter_modules(package.__path__):
                 importlib.import_module(f"{package_name}.{module.name}")
-    return {name: _METHODS[name] for name in sorted(_METHODS, key=lambda name: (name != "drqv2", name))}
+    return {name: _METHODS[name] for name in sorted(_METHODS, key=lambda name: (ALONE.index(name) if name in ALONE
+                                                                                 else len(ALONE), name))}
 
 
 def method(name):
     return methods()[name]
 
 
-register(Method(name="drqv2", summary="the backbone alone: no representation objective (Yarats et al. 2021)"))
+# The backbone alone, on either backbone: ``none`` reads right on both (``none_sac`` in a run directory: SAC
+# alone); ``drqv2`` is the same method under its first name, kept so that every command and run directory of it
+# still works.
+ALONE = ("none", "drqv2")
+register(Method(name="none", summary="the backbone alone, DrQ-v2's or SAC's: no representation objective"))
+register(Method(name="drqv2", summary="the backbone alone under its first name, the same as agent=none "
+                                      "(Yarats et al. 2021)"))
