@@ -25,8 +25,12 @@ METHODS = {"srl_theirs": "SRL, their update", "srl_theirs_ir_id": "SRL, their up
            "kemertas": "Kemertas et al. (norm + IR + ID)", "kemertas_norm_only": "Kemertas et al. (norm only)",
            "kemertas_nonorm": "IR + ID, no norm", "dbc_theirs": "neither (DBC on their SAC)",
            "srl": "SRL at its defaults"}
-# Each reading of "SRL inserted into their framework": (SRL's cell, their method's), docs/decisions.md#d44.
-READINGS = {"with their IR + ID": ("srl_theirs_ir_id", "kemertas"), "bare": ("srl_theirs", "kemertas_norm_only")}
+# Each reading of "SRL inserted into their framework" (docs/decisions.md#d44): SRL's cell against their method's,
+# and against their objective without the norm (the paper's SRL has none either).
+READINGS = {"with their IR + ID": ("srl_theirs_ir_id", "kemertas"), "bare": ("srl_theirs", "kemertas_norm_only"),
+            "with IR + ID, against theirs without the norm": ("srl_theirs_ir_id", "kemertas_nonorm"),
+            "bare, against DBC on their SAC": ("srl_theirs", "dbc_theirs")}
+MIN_SEEDS = 3  # fewer seeds a side make no interval worth the name: said, not judged
 SCALE = 200.0  # the gym tasks' returns lie in [0, 200]: rliable's scores are return / 200
 
 
@@ -100,7 +104,8 @@ def table(paths, reps=2000, seed=0):
         lines.append(f"| `{task}` | {n} | {frames // 1000}k | {METHODS.get(method, method)} | {len(cells[cell])} | "
                      f"{interval(cell, 2)} | {interval(cell, 0)} | {values} |")
     lines += ["", "Each reading: SRL as their update steps it minus their method, the difference of mean final "
-              "returns with its 95% bootstrap interval; separated only where the interval excludes 0.", "",
+              "returns with its 95% bootstrap interval; separated only where the interval excludes 0 (and both have "
+              f"at least {MIN_SEEDS} seeds).", "",
               "| task | N_m | frames | reading | SRL - theirs [95% CI] | separated? |", "|---" * 6 + "|"]
     for task, n, frames in sorted({c[:3] for c in cells}):
         for reading, (ours, theirs) in READINGS.items():
@@ -109,6 +114,8 @@ def table(paths, reps=2000, seed=0):
                 continue
             diff, low, high = difference_interval(list(a.values()), list(b.values()), reps, seed)
             verdict = "SRL ahead" if low > 0 else "theirs ahead" if high < 0 else "no"
+            if min(len(a), len(b)) < MIN_SEEDS:
+                verdict = f"too few seeds ({min(len(a), len(b))})"
             lines.append(f"| `{task}` | {n} | {frames // 1000}k | {reading} | {diff:+.1f} [{low:+.1f}, {high:+.1f}] | "
                          f"{verdict} |")
     return "\n".join(lines) + "\n"

@@ -54,6 +54,14 @@ def test_rows_and_the_table_by_hand(tmp_path):
     comparison = next(x for x in text.splitlines() if "with their IR + ID" in x)
     assert f"{60.0 - 170.0:+.1f} [" in comparison and "theirs ahead" in comparison
     assert "| bare |" not in text
+    two = tmp_path / "two.csv"  # two seeds a side: an interval, but no verdict
+    with open(out, newline="") as f:
+        kept = [r for r in csv.DictReader(f) if r["seed"] in ("1", "2")]
+    with open(two, "w", newline="") as f:
+        writer = csv.DictWriter(f, list(kept[0]))
+        writer.writeheader()
+        writer.writerows(kept)
+    assert "too few seeds (2)" in script("table", two, "--reps", "200")
 
 
 def test_overlapping_cells_are_not_separated_and_a_seed_twice_is_refused(tmp_path):

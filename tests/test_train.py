@@ -48,7 +48,8 @@ def test_a_tiny_run_writes_its_files(tiny):
     saved = OmegaConf.load(run_dir / "config.yaml")
     assert saved.batch_size == 8 and saved.task_name == "dmc/cartpole_balance"
     info = json.loads((run_dir / "run_info.json").read_text())
-    assert {"torch", "mujoco", "dm_control"} <= set(info["packages"]) and info["git_revision"]
+    assert {"srl-bisim", "torch", "mujoco", "dm_control"} <= set(info["packages"]) and info["git_revision"]
+    assert info["distribution"] == "srl-bisim"  # the index's "srl" is an unrelated 2016 package
     assert info["render"] == {"fast_render": True, "msaa": False, "gl": os.environ["MUJOCO_GL"]}
     assert any((run_dir / "tb").iterdir())
     import imageio.v3 as iio

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import srl
 
-PACKAGES = ("torch", "numpy", "gymnasium", "mujoco", "dm_control", "metaworld", "gymnasium-robotics",
+DISTRIBUTION = "srl-bisim"  # pyproject.toml's name: "srl" on the package index is another project
+PACKAGES = (DISTRIBUTION, "torch", "numpy", "gymnasium", "mujoco", "dm_control", "metaworld", "gymnasium-robotics",
             "hydra-core", "omegaconf", "ray")
 
 
@@ -38,7 +39,7 @@ def git_revision():
 
 
 def write_run_info(run_dir, extra):
-    info = {"srl": srl.__version__, "git_revision": git_revision(), "python": sys.version.split()[0],
+    info = {"srl": srl.__version__, "distribution": DISTRIBUTION, "git_revision": git_revision(), "python": sys.version.split()[0],
             "platform": platform.platform(), "command": sys.argv, "packages": package_versions(), **extra}
     Path(run_dir, "run_info.json").write_text(json.dumps(info, indent=2) + "\n")
     return info
