@@ -34,6 +34,7 @@ def test_overrides_flatten_as_the_command_line_spells_them():
         "use_tb=false", "ood_eval=", "extras.ir=null"]
 
 
+@pytest.mark.slow
 def test_srl_train_is_srl_train_row_for_row(tmp_path):
     run = srl.train(agent="srl", seed=2, runs_dir=tmp_path / "api", **TINY)
     keys = overrides_of("srl", seed=2, runs_dir=tmp_path / "cli", **TINY)
@@ -48,6 +49,7 @@ def test_srl_train_is_srl_train_row_for_row(tmp_path):
     assert list(run.table()["episode_reward"]) == [r["episode_reward"] for r in run.evals]
 
 
+@pytest.mark.slow
 def test_a_loaded_agent_acts_as_the_checkpointed_one(tmp_path):
     trainer = Trainer(load_config(overrides_of("srl", seed=1, runs_dir=tmp_path, **TINY)), quiet=True)
     run_dir = trainer.run()

@@ -115,6 +115,7 @@ def test_srl_as_their_update_steps_it():
     assert agent.encoder_step == "after" and agent.window == 1 and agent.representation_opt is not None
 
 
+@pytest.mark.slow
 def test_figure_12s_grid_composes_every_cell():
     grid = load_grid("fig12_cpu")
     assert len(grid.runs) == 5 * 2 * 2 * 7

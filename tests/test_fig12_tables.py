@@ -6,10 +6,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "benchmarks" / "fig12_tables.py"
+pytestmark = pytest.mark.slow  # subprocesses that import rliable: seconds each
 
 
 def fake_run(root, setting, n, method, agent, seed, returns, frames_per_eval=2000):

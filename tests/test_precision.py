@@ -17,6 +17,7 @@ def test_the_warning_is_for_bf16_on_a_cpu_without_native_bf16(monkeypatch):
     assert precision.bf16_warning("bf16", "cpu") is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("chosen,said", [("bf16", True), ("fp32", False)])
 def test_a_bf16_run_says_so_when_it_starts(tmp_path, monkeypatch, capsys, chosen, said):
     monkeypatch.setattr(precision, "cpu_has_native_bf16", lambda: False)
