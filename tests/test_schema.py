@@ -121,9 +121,10 @@ def test_a_wheel_ships_the_grids_and_presets_and_finds_them_from_anywhere(tmp_pa
 
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
                     str(tmp_path), str(ROOT)], check=True, timeout=600)
-    names = zipfile.ZipFile(next(tmp_path.glob("srl-*.whl"))).namelist()
-    for grid in ("table4", "fig12", "smoke", "fidelity"):
+    names = zipfile.ZipFile(next(tmp_path.glob("srl_bisim-*.whl"))).namelist()  # the distribution's name
+    for grid in ("table4", "fig12", "smoke", "fidelity", "srl_readings"):
         assert f"srl/experiments/{grid}.yaml" in names
-    assert {"srl/conf/config.yaml", "srl/conf/preset/metaworld.yaml", "srl/conf/task/dmc/walker_walk.yaml"} <= set(names)
+    assert {"srl/conf/config.yaml", "srl/conf/preset/metaworld.yaml", "srl/conf/task/dmc/walker_walk.yaml",
+            "srl/conf/variant/srl_their_update.yaml"} <= set(names)
     monkeypatch.chdir(tmp_path)  # no experiments/ here: the shipped grid is found all the same
     assert find_grid("table4").read_text() == (SRC / "experiments" / "table4.yaml").read_text()
