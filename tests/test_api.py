@@ -1,7 +1,6 @@
 """The Python API: srl.train runs what `srl train` runs (row for row), srl.load gives the checkpointed agent, and bad
 input is the command line's one sentence."""
 
-import csv
 import subprocess
 import sys
 from pathlib import Path
@@ -14,17 +13,12 @@ from srl.api import overrides_of
 from srl.config import load_config
 from srl.errors import UserError
 from srl.train.trainer import Trainer
+from test_train import rows, without_timing
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = dict(task="gym/continuous_cartpole", backbone="sac", num_train_frames=400, num_seed_frames=200,
             eval_every_frames=200, num_eval_episodes=2, batch_size=16, hidden_dim=16, feature_dim=8,
             sac={"burst": False})
-TIMING = ("fps", "time", "fph", "per_hour")  # wall-clock columns, which no two runs share
-
-
-def rows(path):
-    with open(path, newline="") as f:
-        return [{k: v for k, v in row.items() if not any(word in k for word in TIMING)} for row in csv.DictReader(f)]
 
 
 def test_overrides_flatten_as_the_command_line_spells_them():
@@ -44,7 +38,7 @@ def test_srl_train_is_srl_train_row_for_row(tmp_path):
     cli = tmp_path / "cli" / "default" / "gym" / "continuous_cartpole" / "srl_sac" / "seed2"
     assert run.path == tmp_path / "api" / "default" / "gym" / "continuous_cartpole" / "srl_sac" / "seed2"
     for name in ("eval.csv", "train.csv"):
-        assert rows(run.path / name) == rows(cli / name), name
+        assert without_timing(rows(run.path / name)) == without_timing(rows(cli / name)), name
     assert run.evals[0]["frame"] == 0 and run.evals[-1]["frame"] >= 400 and run.config.seed == 2  # at episode ends
     assert list(run.table()["episode_reward"]) == [r["episode_reward"] for r in run.evals]
 

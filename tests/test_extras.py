@@ -10,10 +10,10 @@ from omegaconf import OmegaConf
 from srl.agents import make_agent
 from srl.agents.objectives.base import Encoded
 from srl.config import load_config
-from srl.data.replay import Batch
 from srl.errors import UserError
 from srl.sweep.grid import load_grid, parse_only
 from srl.train.rundir import check_resumable, run_directory, upgrade
+from test_kemertas import state_batch
 
 CARTPOLE = ["backbone=sac", "task=gym/continuous_cartpole", "hidden_dim=32", "feature_dim=16"]
 PENDULUM = ["backbone=sac", "task=gym/sparse_pendulum", "hidden_dim=32", "feature_dim=16"]
@@ -24,14 +24,8 @@ def sac_agent(overrides, obs_dim=4, seed=0):
     return make_agent(load_config(overrides), (obs_dim,), torch.float32, 1, "cpu")
 
 
-def batch(size=16, obs_dim=4, seed=1):
-    g = torch.Generator().manual_seed(seed)
-    return Batch(obs=torch.randn(size, obs_dim, generator=g), action=torch.rand(size, 1, generator=g) * 2 - 1,
-                 reward=torch.rand(size, 1, generator=g), discount=torch.full((size, 1), 0.99),
-                 next_obs=torch.randn(size, obs_dim, generator=g),
-                 window_obs=torch.randn(size, 1, obs_dim, generator=g),
-                 window_action=torch.rand(size, 1, 1, generator=g) * 2 - 1,
-                 window_reward=torch.rand(size, 1, generator=g), window_mask=torch.ones(size, 1))
+def batch(obs_dim=4):
+    return state_batch(obs_dim=obs_dim)  # Kemertas' tests' batch: one step of window, actions in [-1, 1]
 
 
 @pytest.mark.parametrize("agent", ["srl", "dbc"])

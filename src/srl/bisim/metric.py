@@ -159,15 +159,8 @@ def mean_margin_target(draw, distances, gamma, mu_c, elementwise):
 
 
 def margin_only_target(draw, distances, gamma, mu_c, elementwise):
-    """The control: T^(k) = sum_{l<k} gamma^l eps_l, the margins without any W (the model still trains, unread)."""
-    margins = torch.zeros(distances[0].shape[0], device=distances[0].device, dtype=distances[0].dtype)
-    after_step, first = [], None
-    for k, w in enumerate(distances):
-        eps = draw(k)
-        first = eps if first is None else first
-        margins = margins + gamma**k * eps
-        after_step.append(_shared(margins, torch.zeros_like(w), elementwise))
-    return after_step, first
+    """The control: T^(k) = sum_{l<k} gamma^l eps_l, ``unrolled`` with every W at 0 (the model trains, unread)."""
+    return unrolled_target(draw, [torch.zeros_like(w) for w in distances], gamma, mu_c, elementwise)
 
 
 _TARGETS = {"unrolled": unrolled_target, "consecutive": consecutive_target, "mean_margin": mean_margin_target,
