@@ -2,9 +2,14 @@ import subprocess
 import sys
 
 import pytest
+from hydra.errors import HydraException
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
-from srl.config import available, load_config
+from srl import config
+from srl.config import _compose, _explain_hydra, _explain_omegaconf, _hydra_compose, _store, available, load_config
 from srl.errors import UserError
+from srl.keys import schema
 
 DRQV2_TASKS = """acrobot_swingup cartpole_balance cartpole_balance_sparse cartpole_swingup cartpole_swingup_sparse
 cheetah_run cup_catch finger_spin finger_turn_easy finger_turn_hard hopper_hop hopper_stand humanoid_run
@@ -40,6 +45,47 @@ def test_overrides_win_over_presets():
     cfg = load_config(["task=dmc/walker_walk", "batch_size=64", "seed=3", "lr=3e-4"])
     assert (cfg.batch_size, cfg.seed, cfg.lr) == (64, 3, 3e-4)
     assert load_config(["task=dmc/humanoid_walk"]).lr == 8e-5
+
+
+# Group choices, keys of the schema, of a method's section and of a preset, quoted values, nulls, lists, the same
+# key twice, a key before the group that sets it, and what Hydra alone takes (+key, ~key).
+COMPOSITIONS = [
+    [],
+    ["agent=srl", "task=dmc/walker_walk", "seed=3", "batch_size=512"],
+    ["batch_size=64", "task=dmc/humanoid_walk", "lr=1e-3", "batch_size=32"],
+    ["agent=kemertas", "backbone=sac", "task=gym/sparse_pendulum", "noise_dims=3", "extras.ir=false"],
+    ["variant=srl_their_update", "task=gym/continuous_cartpole", "backbone=sac", "stddev_schedule=null"],
+    ["agent=srl", "srl.T=3", "srl.latent=encoder", "stddev_schedule='linear(1.0,0.1,5000)'", "experiment=x_y"],
+    ["task=metaworld/reach", "agent=drm", "drm.expectile=0.8", "ood_eval='noise_scale=2 noise_kind=ar1'"],
+    ["agent=rap", "task=dmc/cartpole_swingup", "obs=states", "frame_stack=1", "runs_dir=/tmp/a b/runs"],
+    ["+agent.extra=1", "seed=2"],
+    ["~save_video", "agent=dbc"],
+]
+
+
+@pytest.mark.parametrize("overrides", COMPOSITIONS)
+def test_a_composition_is_hydras_whole_composition(overrides):
+    """load_config keeps Hydra's defaults list per choice of groups and sets the plain keys itself
+    (config._compose): the result must be compose()'s, value for value and flag for flag."""
+    _store()
+    shortcut, whole = _compose(overrides), _hydra_compose.__wrapped__(tuple(overrides), config._stored_for)
+    assert OmegaConf.to_container(shortcut) == OmegaConf.to_container(whole)
+    assert OmegaConf.is_struct(shortcut) == OmegaConf.is_struct(whole)
+    assert _compose(overrides) is not shortcut  # a copy each time: a caller's change reaches no other
+
+
+@pytest.mark.parametrize("bad", [["agent=srl", "no_such_key=1"], ["batch_size=abc"], ["srl.no_such=2", "agent=srl"]])
+def test_a_bad_key_or_value_says_what_hydras_whole_composition_says(bad):
+    with pytest.raises(UserError) as shortcut:
+        load_config(bad)
+    try:
+        OmegaConf.merge(OmegaConf.structured(schema()), _hydra_compose.__wrapped__(tuple(bad), config._stored_for))
+    except HydraException as error:
+        assert str(shortcut.value) == _explain_hydra(error, bad)
+    except OmegaConfBaseException as error:
+        assert str(shortcut.value) == _explain_omegaconf(error)
+    else:
+        raise AssertionError(f"{bad} composed whole")
 
 
 @pytest.mark.parametrize("overrides,words", [

@@ -116,31 +116,56 @@ def test_the_kit_renders_under_python_3_12_and_numpy_2_5_as_on_the_gpu_image(kit
     assert on_image["frames_sha256"] == here["frames_sha256"]
 
 
-def run_sh(out):
-    return subprocess.run(["bash", str(DEVICE / "run.sh"), "--cpu-dry", "--out", str(out)], capture_output=True,
-                          text=True, timeout=1500, cwd=ROOT, env={**os.environ, "PYTHON": sys.executable})
+def run_sh(out, *stages):
+    return subprocess.run(["bash", str(DEVICE / "run.sh"), "--cpu-dry", "--out", str(out), *stages],
+                          capture_output=True, text=True, timeout=1500, cwd=ROOT,
+                          env={**os.environ, "PYTHON": sys.executable})
 
 
-def test_the_cpu_dry_walk_runs_every_stage_and_writes_every_figure(tmp_path):
-    result = run_sh(tmp_path)
-    assert result.returncode == 0, result.stdout[-4000:]
-    report = json.loads((tmp_path / "gpu_benchmark.json").read_text())
+# SRL's stages walk every code path of the plan: the update timed eager and compiled, the host-sync check, the
+# frames-per-hour run with one environment in process and with two in workers. DrQ-v2's stages run the same
+# functions with another agent name (its compiled update is checked against the eager one in test_compile.py),
+# so plain pytest walks SRL's and `pytest -m device_walk` walks all seven, as run.sh does on the GPU.
+SRL_STAGES = ("updates srl", "fph srl 2", "syncs srl", "fph srl 1")
+
+
+def check_walk(out, agents, fph):
+    report = json.loads((out / "gpu_benchmark.json").read_text())
     assert report["failures"] == []
-    for agent in ("drqv2", "srl"):
+    assert set(report["updates"]) == set(agents)
+    for agent in agents:
         assert report["updates"][agent]["eager_ms"] > 0 and report["updates"][agent]["compiled_ms"] > 0
     assert set(report["host_syncs"]) == {"srl compile=false", "srl compile=true"}
-    assert set(report["frames_per_hour"]) == {"srl N=2", "drqv2 N=1", "drqv2 N=2", "srl N=1"}
+    assert set(report["frames_per_hour"]) == fph
     for run in report["frames_per_hour"].values():
         # Learning-phase rounds only, whole rounds of whole episodes, their time accounted for.
         assert run["frames"] > 0 and run["frames"] % (run["num_envs"] * run["episode_frames"]) == 0
         assert run["compiled"] and run["frames_per_hour"] > 0
         assert run["env_s"] + run["act_s"] + run["update_s"] <= run["seconds"] * 1.0001
         assert 0 < run["render_s"] <= run["env_s"]
-    gl = json.loads((tmp_path / "gl.json").read_text())
+    gl = json.loads((out / "gl.json").read_text())
     assert gl["frame_shape"] == [3, 84, 84]
-    log = (tmp_path / "log.txt").read_text()
-    assert log.index("== updates srl") < log.index("== fph srl 2") < log.index("== fph drqv2 1")
+    log = (out / "log.txt").read_text()
     assert "== the stages took" in log and "== done in" in log and "FAILED" not in log
+    return log
+
+
+def test_the_cpu_dry_walk_runs_every_stage_of_one_agent_and_writes_its_figures(tmp_path):
+    result = run_sh(tmp_path, *SRL_STAGES)
+    assert result.returncode == 0, result.stdout[-4000:]
+    log = check_walk(tmp_path, ["srl"], {"srl N=1", "srl N=2"})
+    # The plan's order, not the command line's, and nothing of the stages left out.
+    assert log.index("== updates srl") < log.index("== fph srl 2") < log.index("== syncs srl") < log.index(
+        "== fph srl 1")
+    assert "drqv2" not in log
+
+
+@pytest.mark.device_walk
+def test_the_cpu_dry_walk_runs_every_stage_and_writes_every_figure(tmp_path):
+    result = run_sh(tmp_path)
+    assert result.returncode == 0, result.stdout[-4000:]
+    log = check_walk(tmp_path, ["srl", "drqv2"], {"srl N=2", "drqv2 N=1", "drqv2 N=2", "srl N=1"})
+    assert log.index("== updates srl") < log.index("== fph srl 2") < log.index("== fph drqv2 1")
 
 
 def test_a_stage_gets_its_box_less_the_later_minimums_but_earlier_stages_come_first():

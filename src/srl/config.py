@@ -5,7 +5,10 @@
 :class:`~srl.errors.UserError` with one sentence for anything wrong, before a run directory exists.
 """
 
+import copy
 import difflib
+import functools
+import re
 import shlex
 from importlib import resources
 from pathlib import Path
@@ -13,6 +16,8 @@ from pathlib import Path
 from hydra import compose, initialize_config_module
 from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra._internal.config_loader_impl import ConfigLoaderImpl  # Hydra's own step for key=value (see _compose)
 from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
@@ -42,8 +47,17 @@ def available(group):
     return sorted(names)
 
 
+_stored_for = None
+
+
 def _store():
-    """The schema, and a preset for every task without a file of its own (its suite's), in Hydra's ConfigStore."""
+    """The schema, and a preset for every task without a file of its own (its suite's), in Hydra's ConfigStore:
+    once per process, and again when a method registers (which makes a new schema), since storing them costs a
+    quarter of a composition and the store outlives Hydra's own state."""
+    global _stored_for
+    key = (schema(), tuple(methods()))
+    if _stored_for == key:
+        return
     store = ConfigStore.instance()
     store.store(name="schema", node=schema())
     for name in methods():  # a method without a file in conf/agent/ gets the preset that names it
@@ -55,20 +69,17 @@ def _store():
             if not (root / suite / f"{name}.yaml").is_file():
                 store.store(group=f"task/{suite}", name=name, package="_global_",
                             node={"defaults": [f"/preset/{SUITE_PRESET[suite]}"], "task_name": f"{suite}/{name}"})
+    _stored_for = key
 
 
 def load_config(overrides=()):
     overrides = [_quote_call(override) for override in overrides]
     _check_group_choices(overrides)
-    GlobalHydra.instance().clear()
     _store()
     try:
-        with initialize_config_module(config_module="srl.conf", version_base="1.3"):
-            composed = compose(config_name="config", overrides=overrides)
+        composed = _compose(overrides)
     except HydraException as error:
         raise UserError(_explain_hydra(error, overrides)) from None
-    finally:
-        GlobalHydra.instance().clear()
     try:
         cfg = OmegaConf.merge(OmegaConf.structured(schema()), composed)
     except OmegaConfBaseException as error:
@@ -76,6 +87,41 @@ def load_config(overrides=()):
     validate(cfg)
     OmegaConf.set_readonly(cfg, True)
     return cfg
+
+
+GROUPS = ("agent", "task", "backbone", "variant", "preset", "schema")
+PLAIN_KEY = re.compile(r"[A-Za-z_]\w*(\.\w+)*")
+
+
+def _compose(overrides):
+    """Hydra's composition of conf/config.yaml with ``overrides``. Hydra builds the defaults list from the group
+    choices (agent=, task=, ...) and then sets each plain key=value on the result; the first part, most of the
+    cost, is kept per choice of groups (a grid's cells, a test's runs share a few), and the second is Hydra's own
+    step (``ConfigLoaderImpl._apply_overrides_to_config``) on a copy, so the result is the one compose gives
+    (tests/test_config.py compares the two). Anything but plain key=value (``+key``, ``~key``, sweeps, hydra.*)
+    composes whole."""
+    parsed = OverridesParser.create().parse_overrides(overrides=overrides)
+    plain = [o for o in parsed if not (o.is_add() or o.is_force_add() or o.is_delete() or o.is_sweep_override())
+             and o.package is None and PLAIN_KEY.fullmatch(o.key_or_group) and o.key_or_group not in GROUPS
+             and not o.key_or_group.startswith("hydra")]
+    choices = tuple(o.input_line for o in parsed if o not in plain)
+    if len(choices) + len(plain) != len(overrides):  # an override Hydra parsed into two: no shortcut
+        return _hydra_compose(tuple(overrides), _stored_for)
+    cfg = copy.deepcopy(_hydra_compose(choices, _stored_for))
+    ConfigLoaderImpl._apply_overrides_to_config(plain, cfg)
+    return cfg
+
+
+@functools.lru_cache(maxsize=128)
+def _hydra_compose(overrides, stored):
+    """compose() itself; ``stored`` (what the ConfigStore holds) keys the cache, so a method registered later
+    composes afresh. The result is shared: copy it before changing it."""
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_module(config_module="srl.conf", version_base="1.3"):
+            return compose(config_name="config", overrides=list(overrides))
+    finally:
+        GlobalHydra.instance().clear()
 
 
 def validate(cfg):
