@@ -1,6 +1,9 @@
 """Every task of every suite works by name: the catalog matches the installed suites, each task composes with
-its preset, and its environment resets and steps, giving observations of its declared space (from states, in this
-process: rendering is tested per suite elsewhere)."""
+its preset, and its environment resets and steps, giving observations of its declared space (from states:
+rendering is tested per suite elsewhere)."""
+
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -35,7 +38,7 @@ def test_presets_reach_tasks_without_files():
 PIXELS_ONLY = {"reach_duplo"}  # dm_control.manipulation gives it no state observation
 
 
-def step_each(suite, names, class_name):
+def tasks_that_do_not_step(suite, names, class_name):
     module = _import_suite(suite)
     failures = []
     for name in names:
@@ -53,17 +56,31 @@ def step_each(suite, names, class_name):
                 failures.append(name)
         finally:
             env.close()
+    return failures
+
+
+def step_each(suite, names, class_name, processes=1):
+    """Every task stepped; with ``processes`` > 1 the tasks are dealt to that many fresh processes, since
+    building an environment is most of the cost (Meta-World's MT1 resets each task 50 times to draw its goals)
+    and is the same in any process."""
+    if processes == 1:
+        failures = tasks_that_do_not_step(suite, names, class_name)
+    else:
+        hands = [names[i::processes] for i in range(processes)]
+        with ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn")) as pool:
+            found = pool.map(tasks_that_do_not_step, [suite] * processes, hands, [class_name] * processes)
+            failures = [name for hand in found for name in hand]
     assert not failures, f"tasks that did not step: {failures}"
 
 
 @pytest.mark.slow
 def test_every_dmc_task_steps():
-    step_each("dmc", catalog.DMC, "DMCEnv")
+    step_each("dmc", catalog.DMC, "DMCEnv", processes=2)
 
 
 @pytest.mark.slow
 def test_every_metaworld_task_steps():
-    step_each("metaworld", catalog.METAWORLD, "MetaWorldEnv")
+    step_each("metaworld", catalog.METAWORLD, "MetaWorldEnv", processes=2)
 
 
 def test_every_adroit_task_steps():

@@ -81,7 +81,7 @@ def load_config(overrides=()):
     except HydraException as error:
         raise UserError(_explain_hydra(error, overrides)) from None
     try:
-        cfg = OmegaConf.merge(OmegaConf.structured(schema()), composed)
+        cfg = OmegaConf.merge(_structured(schema()), composed)  # merge copies it: the cached one stays as it is
     except OmegaConfBaseException as error:
         raise UserError(_explain_omegaconf(error)) from None
     validate(cfg)
@@ -110,6 +110,11 @@ def _compose(overrides):
     cfg = copy.deepcopy(_hydra_compose(choices, _stored_for))
     ConfigLoaderImpl._apply_overrides_to_config(plain, cfg)
     return cfg
+
+
+@functools.lru_cache(maxsize=8)
+def _structured(config_class):
+    return OmegaConf.structured(config_class)
 
 
 @functools.lru_cache(maxsize=128)
@@ -333,7 +338,7 @@ def _explain_hydra(error, overrides):
 
 
 def _is_config_key(dotted):
-    node = OmegaConf.structured(schema())
+    node = _structured(schema())
     for part in dotted.split("."):
         if not OmegaConf.is_config(node) or part not in node:
             return False
