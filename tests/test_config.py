@@ -1,3 +1,4 @@
+import os
 import subprocess
 import sys
 
@@ -6,8 +7,8 @@ from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from srl import config
-from srl.config import _compose, _explain_hydra, _explain_omegaconf, _hydra_compose, _store, available, load_config
+from srl.config import (_compose, _explain_hydra, _explain_omegaconf, _hydra_compose, _store, available, conf_dir,
+                        load_config)
 from srl.errors import UserError
 from srl.keys import schema
 
@@ -68,10 +69,25 @@ def test_a_composition_is_hydras_whole_composition(overrides):
     """load_config keeps Hydra's defaults list per choice of groups and sets the plain keys itself
     (config._compose): the result must be compose()'s, value for value and flag for flag."""
     _store()
-    shortcut, whole = _compose(overrides), _hydra_compose.__wrapped__(tuple(overrides), config._stored_for)
+    shortcut, whole = _compose(overrides), _hydra_compose.__wrapped__(tuple(overrides), None)
     assert OmegaConf.to_container(shortcut) == OmegaConf.to_container(whole)
     assert OmegaConf.is_struct(shortcut) == OmegaConf.is_struct(whole)
     assert _compose(overrides) is not shortcut  # a copy each time: a caller's change reaches no other
+
+
+def test_a_preset_edited_in_the_same_process_composes_afresh():
+    """A notebook's session that edits a preset between two srl.train calls gets the edited one, not the kept
+    composition."""
+    path = conf_dir() / "variant" / "edited_in_this_session.yaml"
+    try:
+        path.write_text("# @package _global_\nbatch_size: 64\n")
+        assert load_config(["variant=edited_in_this_session", "seed=2"]).batch_size == 64
+        written = path.stat().st_mtime_ns
+        path.write_text("# @package _global_\nbatch_size: 96\n")
+        os.utime(path, ns=(written + 10**9, written + 10**9))  # a coarse clock may not tick between the writes
+        assert load_config(["variant=edited_in_this_session", "seed=3"]).batch_size == 96
+    finally:
+        path.unlink(missing_ok=True)
 
 
 @pytest.mark.parametrize("bad", [["agent=srl", "no_such_key=1"], ["batch_size=abc"], ["srl.no_such=2", "agent=srl"]])
@@ -79,7 +95,7 @@ def test_a_bad_key_or_value_says_what_hydras_whole_composition_says(bad):
     with pytest.raises(UserError) as shortcut:
         load_config(bad)
     try:
-        OmegaConf.merge(OmegaConf.structured(schema()), _hydra_compose.__wrapped__(tuple(bad), config._stored_for))
+        OmegaConf.merge(OmegaConf.structured(schema()), _hydra_compose.__wrapped__(tuple(bad), None))
     except HydraException as error:
         assert str(shortcut.value) == _explain_hydra(error, bad)
     except OmegaConfBaseException as error:

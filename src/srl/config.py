@@ -105,9 +105,10 @@ def _compose(overrides):
              and o.package is None and PLAIN_KEY.fullmatch(o.key_or_group) and o.key_or_group not in GROUPS
              and not o.key_or_group.startswith("hydra")]
     choices = tuple(o.input_line for o in parsed if o not in plain)
+    stamp = (_stored_for, _conf_files())
     if len(choices) + len(plain) != len(overrides):  # an override Hydra parsed into two: no shortcut
-        return _hydra_compose(tuple(overrides), _stored_for)
-    cfg = copy.deepcopy(_hydra_compose(choices, _stored_for))
+        return _hydra_compose(tuple(overrides), stamp)
+    cfg = copy.deepcopy(_hydra_compose(choices, stamp))
     ConfigLoaderImpl._apply_overrides_to_config(plain, cfg)
     return cfg
 
@@ -117,10 +118,16 @@ def _structured(config_class):
     return OmegaConf.structured(config_class)
 
 
+def _conf_files():
+    """Each preset file and when it last changed: a preset edited in a notebook's session composes afresh."""
+    return tuple((str(path), path.stat().st_mtime_ns) for path in sorted(conf_dir().rglob("*.yaml")))
+
+
 @functools.lru_cache(maxsize=128)
-def _hydra_compose(overrides, stored):
-    """compose() itself; ``stored`` (what the ConfigStore holds) keys the cache, so a method registered later
-    composes afresh. The result is shared: copy it before changing it."""
+def _hydra_compose(overrides, stamp):
+    """compose() itself; ``stamp`` (what the ConfigStore holds, the preset files and their times) keys the cache,
+    so a method registered later or a preset edited composes afresh. The result is shared: copy it before
+    changing it."""
     GlobalHydra.instance().clear()
     try:
         with initialize_config_module(config_module="srl.conf", version_base="1.3"):
