@@ -1,11 +1,14 @@
 """Figure 12's per-seed rows and the page's tables (docs/experiments/fig12.md).
 
-    python benchmarks/fig12_tables.py rows runs/fig12_cpu benchmarks/results/fig12_cpu_seed1.csv --seed 1
+    python benchmarks/fig12_tables.py rows runs/fig12_cpu benchmarks/results/fig12_cpu_seed1.csv --seed 1 \
+        --keep benchmarks/results/fig12_cpu_runs
     python benchmarks/fig12_tables.py table benchmarks/results/fig12_cpu_seed*.csv
+    srl plot benchmarks/results/fig12_cpu_runs --split noise_dims     # the curves of every kept seed
 
 ``rows``: a CSV row per run of a Figure 12 grid (its cell: task, N_m and the grid's method label; its seed; its
 final and best evaluation return; the frames it reached), the rows a slice commits so that a later session adds
-to them (``runs/`` is not kept). ``table``: per cell, the mean, the IQM and the 95% stratified-bootstrap interval
+to them (``runs/`` is not kept); with ``--keep DIR`` each run's config.yaml and eval.csv, the two files
+``srl plot``, ``srl table`` and ``srl stats`` read, are copied under DIR at the same relative path. ``table``: per cell, the mean, the IQM and the 95% stratified-bootstrap interval
 of each over seeds (rliable, as ``srl stats``, on the returns of 0 to 200), then each reading's comparison: the
 difference of mean final returns, SRL as their update steps it minus their method, with its 95% bootstrap
 interval, and whether it separates them (the interval excludes 0).
@@ -13,6 +16,7 @@ interval, and whether it separates them (the interval excludes 0).
 
 import argparse
 import csv
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +45,7 @@ def method_label(run):
     return rest if sep else run.method
 
 
-def write_rows(runs_dir, out, seeds=None):
+def write_rows(runs_dir, out, seeds=None, keep=None):
     rows = []
     for run in find_runs(runs_dir):
         if seeds and run.seed not in seeds:
@@ -49,6 +53,11 @@ def write_rows(runs_dir, out, seeds=None):
         frames, returns = run.curve("episode_reward")
         if not returns:
             continue
+        if keep:
+            kept = Path(keep) / run.path.relative_to(runs_dir)
+            kept.mkdir(parents=True, exist_ok=True)
+            for name in ("config.yaml", "eval.csv"):
+                shutil.copyfile(run.path / name, kept / name)
         rows.append({"task": run.task, "noise_dims": run.config["noise_dims"], "method": method_label(run),
                      "seed": run.seed, "final_return": returns[-1], "best_return": max(returns),
                      "frames": int(frames[-1]), "num_train_frames": run.num_train_frames})
@@ -128,12 +137,13 @@ def main():
     rows.add_argument("runs_dir")
     rows.add_argument("out")
     rows.add_argument("--seed", type=int, action="append", help="only this seed (repeatable)")
+    rows.add_argument("--keep", help="copy each run's config.yaml and eval.csv under this folder too")
     tables = sub.add_parser("table")
     tables.add_argument("csv", nargs="+")
     tables.add_argument("--reps", type=int, default=2000)
     args = parser.parse_args()
     if args.command == "rows":
-        written = write_rows(args.runs_dir, args.out, set(args.seed or ()))
+        written = write_rows(Path(args.runs_dir), args.out, set(args.seed or ()), args.keep)
         print(f"{len(written)} rows to {args.out}")
     else:
         print(table([Path(p) for p in args.csv], args.reps), end="")

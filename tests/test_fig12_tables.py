@@ -78,3 +78,21 @@ def test_overlapping_cells_are_not_separated_and_a_seed_twice_is_refused(tmp_pat
     twice = subprocess.run([sys.executable, str(SCRIPT), "table", str(out), str(out)], capture_output=True,
                            text=True, cwd=ROOT)
     assert twice.returncode != 0 and "appears twice" in twice.stderr
+
+
+def test_rows_keep_what_the_plots_read_for_a_later_session(tmp_path):
+    runs, kept = tmp_path / "fig12_cpu", tmp_path / "results" / "fig12_cpu_runs"
+    for seed in (1, 2):
+        fake_run(runs, "cartpole", 1, "kemertas", "kemertas", seed, [1.0, 50.0 * seed])
+        fake_run(runs, "cartpole", 2, "srl_theirs", "srl", seed, [3.0, 4.0])
+    script("rows", runs, tmp_path / "seed2.csv", "--seed", "2", "--keep", kept)
+    copied = sorted(path.relative_to(kept) for path in kept.rglob("*") if path.is_file())
+    assert copied == sorted(path.relative_to(runs) for path in runs.rglob("*") if "seed2" in str(path)
+                            and path.is_file())
+    assert len(copied) == 4  # config.yaml and eval.csv of each of seed 2's two runs, nothing of seed 1
+    for path in copied:
+        assert (kept / path).read_bytes() == (runs / path).read_bytes()
+    plotted = subprocess.run([sys.executable, "-m", "srl.cli", "plot", str(kept), "--split", "noise_dims"],
+                             capture_output=True, text=True, cwd=ROOT)
+    assert plotted.returncode == 0, plotted.stderr
+    assert (kept / "curves.png").is_file()
