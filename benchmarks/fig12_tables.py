@@ -8,10 +8,11 @@
 ``rows``: a CSV row per run of a Figure 12 grid (its cell: task, N_m and the grid's method label; its seed; its
 final and best evaluation return; the frames it reached), the rows a slice commits so that a later session adds
 to them (``runs/`` is not kept); with ``--keep DIR`` each run's config.yaml and eval.csv, the two files
-``srl plot``, ``srl table`` and ``srl stats`` read, are copied under DIR at the same relative path. ``table``: per cell, the mean, the IQM and the 95% stratified-bootstrap interval
-of each over seeds (rliable, as ``srl stats``, on the returns of 0 to 200), then each reading's comparison: the
-difference of mean final returns, SRL as their update steps it minus their method, with its 95% bootstrap
-interval, and whether it separates them (the interval excludes 0).
+``srl plot``, ``srl table`` and ``srl stats`` read, are copied under DIR at the same relative path. ``table``:
+per cell, the mean, the IQM and the 95% stratified-bootstrap interval of each over seeds (rliable, as
+``srl stats``, on the returns of 0 to 200), then each reading's comparison: the difference of mean final returns,
+SRL as their update steps it minus their method, with its 95% bootstrap interval, and whether it separates them
+(the interval excludes 0).
 """
 
 import argparse

@@ -15,9 +15,9 @@ from pathlib import Path
 
 from hydra import compose, initialize_config_module
 from hydra.core.config_store import ConfigStore
+from hydra._internal.config_loader_impl import ConfigLoaderImpl  # Hydra's own step for key=value (see _compose)
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from hydra._internal.config_loader_impl import ConfigLoaderImpl  # Hydra's own step for key=value (see _compose)
 from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
@@ -53,11 +53,12 @@ _stored_for = None
 def _store():
     """The schema, and a preset for every task without a file of its own (its suite's), in Hydra's ConfigStore:
     once per process, and again when a method registers (which makes a new schema), since storing them costs a
-    quarter of a composition and the store outlives Hydra's own state."""
+    quarter of a composition and the store outlives Hydra's own state. Returns what it holds (the schema and the
+    methods), which keys the kept compositions."""
     global _stored_for
     key = (schema(), tuple(methods()))
     if _stored_for == key:
-        return
+        return key
     store = ConfigStore.instance()
     store.store(name="schema", node=schema())
     for name in methods():  # a method without a file in conf/agent/ gets the preset that names it
@@ -70,12 +71,12 @@ def _store():
                 store.store(group=f"task/{suite}", name=name, package="_global_",
                             node={"defaults": [f"/preset/{SUITE_PRESET[suite]}"], "task_name": f"{suite}/{name}"})
     _stored_for = key
+    return key
 
 
 def load_config(overrides=()):
     overrides = [_quote_call(override) for override in overrides]
     _check_group_choices(overrides)
-    _store()
     try:
         composed = _compose(overrides)
     except HydraException as error:
@@ -105,10 +106,7 @@ def _compose(overrides):
              and o.package is None and PLAIN_KEY.fullmatch(o.key_or_group) and o.key_or_group not in GROUPS
              and not o.key_or_group.startswith("hydra")]
     choices = tuple(o.input_line for o in parsed if o not in plain)
-    stamp = (_stored_for, _conf_files())
-    if len(choices) + len(plain) != len(overrides):  # an override Hydra parsed into two: no shortcut
-        return _hydra_compose(tuple(overrides), stamp)
-    cfg = copy.deepcopy(_hydra_compose(choices, stamp))
+    cfg = copy.deepcopy(_hydra_compose(choices, (_store(), _conf_files())))
     ConfigLoaderImpl._apply_overrides_to_config(plain, cfg)
     return cfg
 
