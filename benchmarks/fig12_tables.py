@@ -17,13 +17,12 @@ SRL as their update steps it minus their method, with its 95% bootstrap interval
 
 import argparse
 import csv
-import shutil
 from pathlib import Path
 
 import numpy as np
 
-from srl.analysis.runs import find_runs
-from srl.analysis.stats import aggregate
+from srl.analysis.runs import find_runs, keep_files
+from srl.analysis.stats import aggregate, difference_interval
 
 FIELDS = ["task", "noise_dims", "method", "seed", "final_return", "best_return", "frames", "num_train_frames"]
 METHODS = {"srl_theirs": "SRL, their update", "srl_theirs_ir_id": "SRL, their update + IR + ID",
@@ -55,10 +54,7 @@ def write_rows(runs_dir, out, seeds=None, keep=None):
         if not returns:
             continue
         if keep:
-            kept = Path(keep) / run.path.relative_to(runs_dir)
-            kept.mkdir(parents=True, exist_ok=True)
-            for name in ("config.yaml", "eval.csv"):
-                shutil.copyfile(run.path / name, kept / name)
+            keep_files(run, runs_dir, keep)
         rows.append({"task": run.task, "noise_dims": run.config["noise_dims"], "method": method_label(run),
                      "seed": run.seed, "final_return": returns[-1], "best_return": max(returns),
                      "frames": int(frames[-1]), "num_train_frames": run.num_train_frames})
@@ -84,15 +80,6 @@ def read_rows(paths):
                     raise SystemExit(f"{path}: {cell} seed {seed} appears twice: pass each slice once")
                 seeds[seed] = float(row["final_return"])
     return cells
-
-
-def difference_interval(a, b, reps=2000, seed=0):
-    """mean(a) - mean(b) and its 95% percentile-bootstrap interval, each group resampled on its own."""
-    rng = np.random.default_rng(seed)
-    a, b = np.asarray(a), np.asarray(b)
-    draws = (rng.choice(a, (reps, a.size)).mean(1) - rng.choice(b, (reps, b.size)).mean(1))
-    low, high = np.percentile(draws, [2.5, 97.5])
-    return a.mean() - b.mean(), low, high
 
 
 def table(paths, reps=2000, seed=0):

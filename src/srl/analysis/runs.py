@@ -8,6 +8,7 @@ agent folder, minus the task: ``srl`` or ``kemertas_sac`` under one experiment, 
 
 import csv
 import math
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -94,3 +95,13 @@ def find_runs(root):
         raise UserError(f"{root} holds no run (a folder with config.yaml and eval.csv): pass the directory "
                         f"that `srl train` or `srl sweep` wrote, e.g. runs/table4")
     return sorted(runs, key=lambda r: (r.method, r.task, r.seed))
+
+
+def keep_files(run, root, dest, names=("config.yaml", "eval.csv")):
+    """Copy the files of ``run`` that ``srl plot``, ``srl table`` and ``srl stats`` read under ``dest``, at its path
+    below ``root``: the rows a slice commits keep their curves, since ``runs/`` is not kept between sessions."""
+    kept = Path(dest) / run.path.relative_to(root)
+    kept.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        shutil.copyfile(run.path / name, kept / name)
+    return kept

@@ -92,6 +92,16 @@ def aggregate(matrices, reps=2000, seed=0):
         return rly.get_interval_estimates(matrices, four, reps=reps, random_state=np.random.RandomState(seed))
 
 
+def difference_interval(a, b, reps=2000, seed=0):
+    """mean(a) - mean(b) and its 95% percentile-bootstrap interval, each group resampled on its own (two methods'
+    seeds are independent: no pairing)."""
+    rng = np.random.default_rng(seed)
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    draws = rng.choice(a, (reps, a.size)).mean(1) - rng.choice(b, (reps, b.size)).mean(1)
+    low, high = np.percentile(draws, [2.5, 97.5])
+    return a.mean() - b.mean(), low, high
+
+
 def report(matrices, tasks, notes, protocol, reps, seed=0):
     points, intervals = aggregate(matrices, reps, seed)
     lines = [f"Aggregate {protocol} scores over {len(tasks)} task{'s' * (len(tasks) > 1)} "

@@ -4,7 +4,7 @@ description: >-
   seeds 1-3, one switch changed at a time from SRL's default, beside DrQ-v2 alone and two controls: srl.coef=0
   (SRL's networks built and idle: the cost without the effect) and srl.target=margin_only (no transition term:
   a pure spreading force). 19 readings x 3 seeds, seeds first: 57 runs, about 3.5 h on 2 cores (19 a seed).
-  Then `srl stats runs/srl_readings` and `srl probe runs/srl_readings`.
+  Each slice's rows, probes and table: benchmarks/readings_tables.py (its docstring has the commands).
 axes:
   seed: [1, 2, 3]
   reading:
