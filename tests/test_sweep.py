@@ -208,7 +208,7 @@ def test_the_paper_grids_compose_with_their_variants_apart():
 
 @pytest.mark.slow
 def test_the_learning_benchmarks_are_grids_of_their_own():
-    sizes = {"objective_learning": 3 * 3, "gym_learning": 3 * 2 * 2 * 2, "fig12_cpu": 5 * 2 * 2 * 7, "srl_readings": 3 * 19, "fidelity": 5 * 2 * 6, "bf16": 3 * 2}
+    sizes = {"objective_learning": 3 * 3, "gym_learning": 3 * 2 * 2 * 2, "fig12_cpu": 5 * 2 * 2 * 7, "srl_readings": 5 * 3 * 19, "fidelity": 5 * 2 * 6, "bf16": 3 * 2}
     for name, size in sizes.items():
         grid = load_grid(name)
         assert len(grid.runs) == size and grid.resources.cpus == 1, name
@@ -216,6 +216,13 @@ def test_the_learning_benchmarks_are_grids_of_their_own():
     assert (cpu.task_name, cpu.num_train_frames, cpu.batch_size, cpu.backbone.name) == (
         "gym/sparse_pendulum", 12000, 128, "sac")
     assert cpu.stddev_schedule is None and not cpu.kemertas.max_norm and cpu.extras.ir and cpu.extras.id
+    screen = load_grid("srl_readings", only={"task": {"quickstart"}, "seed": {"1", "2", "3"}}).runs
+    assert len(screen) == 3 * 19 and {(r.cfg.task_name, r.cfg.num_train_frames) for r in screen} == {
+        ("dmc/cartpole_swingup", 60000)}
+    sparse = next(r.cfg for r in load_grid("srl_readings").runs if r.variant == "margin_only"
+                  and r.cfg.task_name == "dmc/cartpole_swingup_sparse")
+    assert (sparse.num_train_frames, sparse.obs, sparse.srl.target, sparse.agent.name) == (
+        100000, "states", "margin_only", "srl")
     states = load_grid("family_states")
     assert len(states.runs) == 3 * 4 * 3 * 8
     ar1 = next(r.cfg for r in states.runs if r.variant == "ar1" and r.cfg.agent.name == "rap")

@@ -1,12 +1,19 @@
 description: >-
-  Does some reading of SRL keep it from slowing its backbone? The quickstart
-  setting (cartpole swing-up from states, hidden 256, the exploration std decaying over 25k frames, 60k frames),
-  seeds 1-3, one switch changed at a time from SRL's default, beside DrQ-v2 alone and two controls: srl.coef=0
-  (SRL's networks built and idle: the cost without the effect) and srl.target=margin_only (no transition term:
-  a pure spreading force). 19 readings x 3 seeds, seeds first: 57 runs, about 3.5 h on 2 cores (19 a seed).
-  Each slice's rows, probes and table: benchmarks/readings_tables.py (its docstring has the commands).
+  Does some reading of SRL keep it from slowing its backbone? The screen is the quickstart setting (cartpole
+  swing-up from states, hidden 256, the exploration std decaying over 25k frames, 60k frames), seeds 1-3, one
+  switch changed at a time from SRL's default, beside DrQ-v2 alone and two controls: srl.coef=0 (SRL's networks
+  built and idle: the cost without the effect) and srl.target=margin_only (no transition term: a pure spreading
+  force): --only task=quickstart --only seed=1 (19 runs, about 70 min on 2 cores), then seeds 2 and 3. The
+  follow-up takes the readings the screen picks, with drqv2 and default beside them: seeds 4-5 of the quickstart,
+  and the sparse tasks from states at 100k frames (--only task=cup_catch,swingup_sparse --only seed=1,2,3
+  --only reading=drqv2,default,...). Each slice's rows, probes and table: benchmarks/readings_tables.py (its
+  docstring has the commands); the page is docs/experiments/srl-readings.md.
 axes:
-  seed: [1, 2, 3]
+  seed: [1, 2, 3, 4, 5]
+  task:
+    quickstart: [task=dmc/cartpole_swingup, num_train_frames=60000]
+    cup_catch: [task=dmc/cup_catch, num_train_frames=100000]
+    swingup_sparse: [task=dmc/cartpole_swingup_sparse, num_train_frames=100000]
   reading:
     drqv2: [agent=drqv2]
     default: [agent=srl]
@@ -27,6 +34,5 @@ axes:
     T3: [agent=srl, srl.T=3]
     mu_c02: [agent=srl, srl.mu_c=0.2, srl.c1=0.1]
     huber: [agent=srl, srl.distance=huber_elementwise]
-overrides: [task=dmc/cartpole_swingup, obs=states, frame_stack=1, hidden_dim=256, num_train_frames=60000,
-            eval_every_frames=10000, num_eval_episodes=5, "stddev_schedule=linear(1.0,0.1,25000)"]
+overrides: [obs=states, frame_stack=1, hidden_dim=256, eval_every_frames=10000, num_eval_episodes=5, "stddev_schedule=linear(1.0,0.1,25000)"]
 resources: {cpus: 1, gpus: 0, memory_gb: 2}
