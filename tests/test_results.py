@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from srl.analysis.plot import mean_curve, plot, reference_curve
+from srl.analysis.plot import _panels, line_styles, mean_curve, plot, reference_curve
 from srl.analysis.runs import find_runs
 from srl.analysis.stats import aggregate, score_matrices
 from srl.analysis.table import build, render
@@ -122,6 +122,36 @@ def test_a_curve_is_the_mean_and_std_over_seeds_at_the_frames_all_seeds_reached(
     frames, mean, std, seeds = mean_curve(find_runs(tmp_path / "e"), "episode_reward")
     assert frames.tolist() == [0, 1000] and mean.tolist() == [2.0, 6.0] and std.tolist() == [1.0, 1.0]
     assert seeds == 2
+
+
+def test_evaluations_past_their_schedule_point_join_there(tmp_path):
+    """The Gym cartpole's episodes end early, so each seed evaluates at the first boundary past 2000, 4000...:
+    at its own frames. Drawn at the schedule point they answer, the seeds share every point; the last is the
+    budget's."""
+    for seed, curve in ((1, [(0, 1.0), (2004, 3.0), (4100, 5.0), (5000, 7.0)]),
+                        (2, [(0, 3.0), (2150, 5.0), (4000, 9.0), (5000, 9.0)])):
+        run_dir = write_run(tmp_path, "g", "gym/continuous_cartpole", "srl", seed, curve, frames=5000)
+        config = OmegaConf.load(run_dir / "config.yaml")
+        config.eval_every_frames = 2000
+        OmegaConf.save(config, run_dir / "config.yaml")
+    frames, mean, std, seeds = mean_curve(find_runs(tmp_path / "g"), "episode_reward")
+    assert frames.tolist() == [0, 2000, 4000, 5000] and mean.tolist() == [2.0, 4.0, 7.0, 8.0]
+    assert std.tolist() == [1.0, 1.0, 2.0, 1.0] and seeds == 2
+
+
+def test_a_method_keeps_its_colour_across_panels_whose_folders_name_the_setting(tmp_path):
+    for n, methods in ((1, ("kemertas", "srl_theirs")), (2, ("dbc_theirs", "kemertas", "srl_theirs"))):
+        for method in methods:
+            run_dir = write_run(tmp_path / "fig12", f"noise_dims{n}_{method}", "gym/continuous_cartpole",
+                                "agent_sac", 1, [(0, 1.0), (2000, 2.0)])
+            config = OmegaConf.load(run_dir / "config.yaml")
+            config.noise_dims = n
+            OmegaConf.save(config, run_dir / "config.yaml")
+    styles = line_styles(_panels(find_runs(tmp_path / "fig12"), "noise_dims"))
+    one, two = (styles[("gym/continuous_cartpole", n)] for n in (1, 2))
+    assert one["noise_dims1_kemertas/agent_sac"] == ("kemertas/agent_sac", "C1")
+    assert two["noise_dims2_kemertas/agent_sac"] == ("kemertas/agent_sac", "C1")  # C0 is dbc_theirs, in panel 2
+    assert one["noise_dims1_srl_theirs/agent_sac"][1] == two["noise_dims2_srl_theirs/agent_sac"][1] == "C2"
 
 
 def test_the_published_drqv2_curve_is_the_mean_of_its_ten_seeds():

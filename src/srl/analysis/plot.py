@@ -3,7 +3,10 @@ with one standard deviation shaded, frames on the x-axis; on DeepMind Control ta
 curves (``reference/drqv2``, MIT, from facebookresearch/drqv2) drawn in grey behind them.
 
 A method's curve uses the evaluation frames that all of its seeds reached, so an unfinished seed shortens
-its method's line instead of bending the mean; the legend says how many seeds each line averages.
+its method's line instead of bending the mean; the legend says how many seeds each line averages. An evaluation
+is drawn at the point of the schedule it answers (the multiple of ``eval_every_frames`` it is the first episode
+boundary past, or the budget for the last): on tasks whose episodes end early (the Gym cartpole) each seed
+evaluates a few frames past that point, at frames no other seed shares.
 """
 
 import csv
@@ -28,9 +31,18 @@ def _mean_over(curves):
     return np.array(frames), values.mean(0), values.std(0), len(curves)
 
 
+def scheduled(run, frame):
+    """The point of the evaluation schedule that an evaluation at ``frame`` answers: evaluations happen at the
+    first episode boundary past each multiple of ``eval_every_frames``, and at the budget's end."""
+    every = run.config.get("eval_every_frames")
+    if frame >= run.num_train_frames:
+        return run.num_train_frames
+    return int(frame // every * every) if every else frame
+
+
 def mean_curve(runs, column):
-    """(frames, mean, std, seeds) over ``runs`` at the evaluation frames every one of them has."""
-    return _mean_over([dict(zip(*run.curve(column))) for run in runs])
+    """(frames, mean, std, seeds) over ``runs`` at the evaluation points every one of them has."""
+    return _mean_over([{scheduled(run, f): v for f, v in zip(*run.curve(column))} for run in runs])
 
 
 def reference_curve(task):
@@ -64,6 +76,16 @@ def _line_labels(methods):
     return {m: m[cut:] or m for m in methods}
 
 
+def line_styles(panels):
+    """{panel: {method: (label, colour)}}. A method keeps its colour from panel to panel: Figure 12's variant
+    folders name the setting too (noise_dims1_kemertas, noise_dims2_kemertas), so colours follow the labels
+    drawn, not the folders."""
+    labels = {key: _line_labels(sorted({run.method for run in members})) for key, members in panels.items()}
+    order = sorted({label for by_method in labels.values() for label in by_method.values()})
+    return {key: {method: (label, f"C{order.index(label) % 10}") for method, label in by_method.items()}
+            for key, by_method in labels.items()}
+
+
 def plot(runs, path, metric="reward", reference=True, columns=4, split=None, seeds=False):
     """Writes the figure to ``path`` and returns its panels' titles, in order: a panel per task, or with ``split``
     (a config key such as ``noise_dims``) per task and value of that key, as Figure 12 lays out its distractor
@@ -74,7 +96,7 @@ def plot(runs, path, metric="reward", reference=True, columns=4, split=None, see
     import matplotlib.pyplot as plt
 
     panels = _panels(runs, split)
-    methods = sorted({run.method for run in runs})
+    styles = line_styles(panels)
     columns = min(columns, len(panels))
     rows = -(-len(panels) // columns)
     fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.3 * rows), squeeze=False)
@@ -88,8 +110,7 @@ def plot(runs, path, metric="reward", reference=True, columns=4, split=None, see
             keep[:2] = True
             ax.plot(frames[keep], mean[keep], color="0.5", linestyle="--", label=f"DrQ-v2, published ({count} seeds)")
             ax.fill_between(frames[keep], (mean - std)[keep], (mean + std)[keep], color="0.5", alpha=0.15)
-        here = sorted({run.method for run in members})
-        labels = _line_labels(here)
+        here = sorted(styles[(task, value)])
         for method in here:
             group = [run for run in members if run.method == method]
             column = "episode_reward" if metric == "reward" else group[0].success_column()
@@ -97,8 +118,8 @@ def plot(runs, path, metric="reward", reference=True, columns=4, split=None, see
             if curve is None:
                 continue
             frames, mean, std, count = curve
-            color = f"C{methods.index(method) % 10}"
-            ax.plot(frames, mean, color=color, label=f"{labels[method]} ({count} seed{'s' * (count > 1)})")
+            label, color = styles[(task, value)][method]
+            ax.plot(frames, mean, color=color, label=f"{label} ({count} seed{'s' * (count > 1)})")
             if seeds:
                 for run in group:
                     ax.plot(*run.curve(column), color=color, alpha=0.25, linewidth=0.8)
