@@ -140,18 +140,46 @@ def test_evaluations_past_their_schedule_point_join_there(tmp_path):
 
 
 def test_a_method_keeps_its_colour_across_panels_whose_folders_name_the_setting(tmp_path):
-    for n, methods in ((1, ("kemertas", "srl_theirs")), (2, ("dbc_theirs", "kemertas", "srl_theirs"))):
+    """Each panel's folders share a different prefix (a lone method; two whose names share a word), yet a method
+    is one colour and one label throughout."""
+    grid = {("cartpole", 1): ("kemertas", "srl_theirs"), ("cartpole", 2): ("srl_theirs", "srl_theirs_ir_id"),
+            ("pendulum", 1): ("srl_theirs",), ("pendulum", 2): ("dbc_theirs", "kemertas", "srl_theirs")}
+    for (task, n), methods in grid.items():
         for method in methods:
-            run_dir = write_run(tmp_path / "fig12", f"noise_dims{n}_{method}", "gym/continuous_cartpole",
-                                "agent_sac", 1, [(0, 1.0), (2000, 2.0)])
+            run_dir = write_run(tmp_path / "fig12", f"{task}_noise_dims{n}_{method}", f"gym/{task}", "agent_sac", 1,
+                                [(0, 1.0), (2000, 2.0)])
             config = OmegaConf.load(run_dir / "config.yaml")
             config.noise_dims = n
             OmegaConf.save(config, run_dir / "config.yaml")
-    styles = line_styles(_panels(find_runs(tmp_path / "fig12"), "noise_dims"))
-    one, two = (styles[("gym/continuous_cartpole", n)] for n in (1, 2))
-    assert one["noise_dims1_kemertas/agent_sac"] == ("kemertas/agent_sac", "C1")
-    assert two["noise_dims2_kemertas/agent_sac"] == ("kemertas/agent_sac", "C1")  # C0 is dbc_theirs, in panel 2
-    assert one["noise_dims1_srl_theirs/agent_sac"][1] == two["noise_dims2_srl_theirs/agent_sac"][1] == "C2"
+    styles = line_styles(_panels(find_runs(tmp_path / "fig12"), "noise_dims"), "noise_dims")
+    seen = {}
+    for (task, n), lines in styles.items():
+        for folder, style in lines.items():
+            assert style == seen.setdefault(folder.split(f"noise_dims{n}_", 1)[1], style), (task, n, folder)
+    assert seen["srl_theirs/agent_sac"] == ("srl_theirs/agent_sac", "C2")  # sorted: dbc, kemertas, srl, srl_ir_id
+    assert len({colour for _, colour in seen.values()}) == 4
+    # No split: a line is coloured by its folder (8 here, sorted) and labelled without what its panel shares.
+    plain = line_styles(_panels(find_runs(tmp_path / "fig12"), None))
+    cartpole = plain[("gym/cartpole", None)]
+    assert cartpole["cartpole_noise_dims2_srl_theirs_ir_id/agent_sac"] == ("dims2_srl_theirs_ir_id/agent_sac", "C3")
+    assert len({colour for lines in plain.values() for _, colour in lines.values()}) == 8
+
+
+def test_a_panel_of_more_than_ten_lines_has_no_colour_twice(tmp_path):
+    for k in range(19):  # a readings screen
+        write_run(tmp_path / "srl_readings", f"reading{k:02d}", "dmc/cartpole_swingup", "srl", 1, [(0, 1.0)])
+    (lines,) = line_styles(_panels(find_runs(tmp_path / "srl_readings"), None)).values()
+    assert len({colour for _, colour in lines.values()}) == 19
+
+
+def test_a_run_extended_past_its_budget_keeps_the_evaluation_that_answered_each_point(tmp_path):
+    run_dir = write_run(tmp_path, "g", "gym/continuous_cartpole", "srl", 1,
+                        [(0, 1.0), (2010, 2.0), (4005, 3.0), (5000, 4.0), (6020, 5.0), (8000, 6.0)], frames=8000)
+    config = OmegaConf.load(run_dir / "config.yaml")
+    config.eval_every_frames = 2000  # the run first ended at 5000, then its budget was raised to 8000
+    OmegaConf.save(config, run_dir / "config.yaml")
+    frames, mean, _, _ = mean_curve(find_runs(tmp_path / "g"), "episode_reward")
+    assert frames.tolist() == [0, 2000, 4000, 6000, 8000] and mean.tolist() == [1.0, 2.0, 3.0, 5.0, 6.0]
 
 
 def test_the_published_drqv2_curve_is_the_mean_of_its_ten_seeds():

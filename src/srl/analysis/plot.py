@@ -40,9 +40,18 @@ def scheduled(run, frame):
     return int(frame // every * every) if every else frame
 
 
+def scheduled_curve(run, column):
+    """{schedule point: value} of one run, the first evaluation answering each point: a run extended past its
+    old budget keeps that budget's evaluation, which answers a point an earlier one already did."""
+    curve = {}
+    for frame, value in zip(*run.curve(column)):
+        curve.setdefault(scheduled(run, frame), value)
+    return curve
+
+
 def mean_curve(runs, column):
     """(frames, mean, std, seeds) over ``runs`` at the evaluation points every one of them has."""
-    return _mean_over([{scheduled(run, f): v for f, v in zip(*run.curve(column))} for run in runs])
+    return _mean_over([scheduled_curve(run, column) for run in runs])
 
 
 def reference_curve(task):
@@ -76,14 +85,29 @@ def _line_labels(methods):
     return {m: m[cut:] or m for m in methods}
 
 
-def line_styles(panels):
-    """{panel: {method: (label, colour)}}. A method keeps its colour from panel to panel: Figure 12's variant
-    folders name the setting too (noise_dims1_kemertas, noise_dims2_kemertas), so colours follow the labels
-    drawn, not the folders."""
-    labels = {key: _line_labels(sorted({run.method for run in members})) for key, members in panels.items()}
-    order = sorted({label for by_method in labels.values() for label in by_method.values()})
-    return {key: {method: (label, f"C{order.index(label) % 10}") for method, label in by_method.items()}
-            for key, by_method in labels.items()}
+def line_styles(panels, split=None):
+    """{panel: {method: (label, colour)}}, a method keeping its colour from panel to panel. Where the variant
+    folders name the split setting (Figure 12's ``noise_dims1_kemertas``, ``cartpole_noise_dims2_kemertas``), a
+    line is its folder less that setting's label and what precedes it, and is coloured by that; otherwise by its
+    folder, labelled without the folders every line of its panel shares."""
+    named = {}
+    for (task, value), members in panels.items():
+        methods = sorted({run.method for run in members})
+        token = f"{split}{value}_"
+        if split and all(token in method.split("/")[0] for method in methods):
+            named[(task, value)] = {m: (m.split(token, 1)[1],) * 2 for m in methods}
+        else:
+            named[(task, value)] = {m: (label, m) for m, label in _line_labels(methods).items()}
+    keys = sorted({key for lines in named.values() for _, key in lines.values()})
+    if len(keys) <= 10:
+        palette = [f"C{i}" for i in range(10)]
+    else:  # a readings screen draws 19 lines: tab20's pairs, so no two lines of a panel share a colour
+        from matplotlib import colormaps
+        from matplotlib.colors import to_hex
+
+        palette = [to_hex(c) for c in colormaps["tab20"].colors]
+    return {panel: {m: (label, palette[keys.index(key) % len(palette)]) for m, (label, key) in lines.items()}
+            for panel, lines in named.items()}
 
 
 def plot(runs, path, metric="reward", reference=True, columns=4, split=None, seeds=False):
@@ -96,7 +120,7 @@ def plot(runs, path, metric="reward", reference=True, columns=4, split=None, see
     import matplotlib.pyplot as plt
 
     panels = _panels(runs, split)
-    styles = line_styles(panels)
+    styles = line_styles(panels, split)
     columns = min(columns, len(panels))
     rows = -(-len(panels) // columns)
     fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.3 * rows), squeeze=False)
@@ -122,7 +146,8 @@ def plot(runs, path, metric="reward", reference=True, columns=4, split=None, see
             ax.plot(frames, mean, color=color, label=f"{label} ({count} seed{'s' * (count > 1)})")
             if seeds:
                 for run in group:
-                    ax.plot(*run.curve(column), color=color, alpha=0.25, linewidth=0.8)
+                    points = sorted(scheduled_curve(run, column).items())
+                    ax.plot(*zip(*points), color=color, alpha=0.25, linewidth=0.8)
             else:
                 ax.fill_between(frames, mean - std, mean + std, color=color, alpha=0.2)
         if ax.lines:
