@@ -1,24 +1,25 @@
 """The SRL-readings screen's per-seed rows and the page's table (docs/experiments/srl-readings.md).
 
-    srl sweep experiment=srl_readings --only seed=1
+    srl sweep experiment=srl_readings --only task=quickstart --only seed=1
     srl probe runs/srl_readings/*/dmc/cartpole_swingup/*/seed1 --out benchmarks/results/srl_readings_probe_seed1
-    python benchmarks/readings_tables.py rows runs/srl_readings benchmarks/results/srl_readings_seed1.csv --seed 1 \
-        --keep benchmarks/results/srl_readings_runs
-    python benchmarks/readings_tables.py table benchmarks/results/srl_readings_seed*.csv \
-        --probe benchmarks/results/srl_readings_probe_seed*/probe.json
+    python benchmarks/readings_tables.py rows runs/srl_readings benchmarks/results/srl_readings_seed1.csv \
+        --task dmc/cartpole_swingup --seed 1 --keep benchmarks/results/srl_readings_runs
+    python benchmarks/readings_tables.py table benchmarks/results/srl_readings_*.csv \
+        --probe benchmarks/results/srl_readings_probe_*/probe.json
 
-``rows``: a CSV row per run of a readings grid (its reading: the grid's label, the run's ``experiment``; task,
-seed, final and best evaluation return, the frames it reached, and its time per update: the seconds its
-train.csv spent updating over the updates made, compilation and all), the rows a slice commits (``runs/`` is not
-kept); ``--keep DIR`` copies each run's config.yaml and eval.csv under DIR, for ``srl plot`` and ``srl stats``.
+``rows``: a CSV row per run of a readings grid (its reading: the folder above its task folders, as the grid names
+it; task, seed, final and best evaluation return, the frames it reached, and its time per update: the seconds its
+train.csv timed updating over the updates made in those rounds, compilation and all), the rows a slice commits
+(``runs/`` is not kept); ``--keep DIR`` copies each run's config.yaml and eval.csv under DIR, for ``srl plot`` and
+``srl stats``.
 
 ``table``: per task and budget, a row per reading: the mean and the IQM of the final return over seeds, each with
 its 95% stratified-bootstrap interval (rliable, as ``srl stats``, on the suite's [0, 1] score), each seed's value,
-milliseconds per update, and, given ``--probe``, the mean over seeds of the latent's probe figures (spread,
-effective rank, value alignment, task R^2: ``docs/probes.md``). Then each reading against the backbone alone and
-against SRL's default: the difference of mean final returns with its 95% bootstrap interval, and whether the
-issue's follow-up rule picks it (its mean inside the backbone's interval, or above the default's by more than its
-own spread over seeds).
+milliseconds per update, and, given ``--probe``, the mean over the row's seeds of the latent's probe figures
+(spread, effective rank, value alignment, task R^2: ``docs/probes.md``). Then each reading against the backbone
+alone and against SRL's default: the difference of mean final returns with its 95% bootstrap interval, and
+whether the issue's follow-up rule picks it: its mean inside DrQ-v2's interval or above it (a reading that does
+not slow the backbone), or above the default's mean by more than its own spread (the sample std over seeds).
 """
 
 import argparse
@@ -39,29 +40,32 @@ PROBED = [("spread", "spread"), ("effective_rank", "eff. rank"), ("value_alignme
 MIN_SEEDS = 3  # fewer seeds a side make no interval worth the name: said, not judged
 
 
-def reading_of(run):
-    """The grid's label of a run: its ``experiment`` (a readings grid names each reading so), else its method."""
-    return str(run.config.get("experiment") or run.method.split("/")[0])
+def reading_of(path, task):
+    """The grid's label of a run: the folder above its task folders (``runs/srl_readings/<reading>/dmc/
+    cartpole_swingup/<agent>/seed<k>``), as both a run and the probe row naming its folder have it."""
+    return Path(path).parts[-(len(task.split("/")) + 3)]
 
 
 def update_time(run):
-    """(updates, milliseconds per update) from the run's train.csv; (0, nan) for a run that has none yet."""
+    """(updates, milliseconds per update) over the rounds train.csv timed (rows from before those columns, in a
+    run resumed across versions, time nothing); (0, nan) where nothing was timed."""
     train_csv = run.path / "train.csv"
     if not train_csv.is_file():
         return 0, float("nan")
+    untimed = updates = 0
     with open(train_csv, newline="") as f:
-        last = None
-        for last in csv.DictReader(f):
-            pass
-    updates = int(float(last["update"])) if last else 0
-    seconds = speed(train_csv)["update_s"]
-    return updates, (1000.0 * seconds / updates if updates else float("nan"))
+        for row in csv.DictReader(f):
+            updates = int(float(row["update"]))
+            if not row.get("frames_per_hour"):
+                untimed = updates
+    seconds, timed = speed(train_csv)["update_s"], updates - untimed
+    return timed, (1000.0 * seconds / timed if timed and seconds else float("nan"))
 
 
-def write_rows(runs_dir, out, seeds=None, keep=None):
+def write_rows(runs_dir, out, seeds=None, keep=None, tasks=None):
     rows = []
     for run in find_runs(runs_dir):
-        if seeds and run.seed not in seeds:
+        if (seeds and run.seed not in seeds) or (tasks and run.task not in tasks):
             continue
         frames, returns = run.curve("episode_reward")
         if not returns:
@@ -69,7 +73,7 @@ def write_rows(runs_dir, out, seeds=None, keep=None):
         if keep:
             keep_files(run, runs_dir, keep)
         updates, ms = update_time(run)
-        rows.append({"task": run.task, "reading": reading_of(run), "agent": run.config["agent"]["name"],
+        rows.append({"task": run.task, "reading": reading_of(run.path, run.task), "agent": run.config["agent"]["name"],
                      "seed": run.seed, "final_return": returns[-1], "best_return": max(returns),
                      "frames": int(frames[-1]), "num_train_frames": run.num_train_frames, "updates": updates,
                      "ms_per_update": f"{ms:.3f}"})
@@ -98,16 +102,19 @@ def read_rows(paths):
     return cells
 
 
-def probe_means(paths):
-    """{(task, reading): {metric: mean over seeds}} of the latent's figures at each run's latest probed frame."""
+def probe_figures(paths):
+    """{(task, reading, seed): the latent's figures at the run's latest probed frame} over the probe.json files."""
     from srl.probe import run as probe
 
     rows = probe.final_rows([row for path in paths for row in probe.read_rows(path)])
-    by_cell = {}
-    for r in rows:
-        by_cell.setdefault((r.task, r.method.split("/")[0]), []).append(r.figures["latent"])
-    return {cell: {metric: float(np.mean([f[metric] for f in figures if f.get(metric) is not None] or [np.nan]))
-                   for metric, _ in PROBED} for cell, figures in by_cell.items()}
+    return {(r.task, reading_of(r.run, r.task), r.seed): r.figures["latent"] for r in rows}
+
+
+def probe_cell(probed, cell, seeds):
+    """{metric: mean over the cell's seeds that were probed}, NaN where none was."""
+    figures = [probed[(cell[0], cell[2], seed)] for seed in seeds if (cell[0], cell[2], seed) in probed]
+    return {metric: float(np.mean([f[metric] for f in figures if f.get(metric) is not None] or [np.nan]))
+            for metric, _ in PROBED}
 
 
 def in_order(cells, task, frames):
@@ -117,9 +124,10 @@ def in_order(cells, task, frames):
 
 def table(paths, probe_paths=(), reps=2000, seed=0):
     cells = read_rows(paths)
-    probed = probe_means(probe_paths) if probe_paths else {}
+    probed = probe_figures(probe_paths) if probe_paths else {}
     scale = {cell: SCORES[cell[0].partition("/")[0]][1] for cell in cells}
-    matrices = {cell: np.array([[r / scale[cell]] for r, _ in seeds.values()]) for cell, seeds in cells.items()}
+    finals = {cell: [r for _, (r, _) in sorted(seeds.items())] for cell, seeds in cells.items()}  # in seed order
+    matrices = {cell: np.array([[r / scale[cell]] for r in finals[cell]]) for cell in cells}
     points, intervals = aggregate(matrices, reps=reps, seed=seed)  # IQM, median, mean, optimality gap
 
     def interval(cell, k):
@@ -128,7 +136,9 @@ def table(paths, probe_paths=(), reps=2000, seed=0):
 
     lines = [f"Final evaluation return over seeds: the mean and the IQM, each with its 95% stratified-bootstrap "
              f"interval (rliable, {reps} resamples), each seed's value, and milliseconds per update (mean over seeds)"
-             + ("; the latent's probe figures, mean over seeds." if probed else "."), ""]
+             + ("; the latent's probe figures, mean over the row's seeds." if probed else ".")
+             + " With 3 seeds the IQM trims nothing (it is the mean) and a percentile bootstrap of the mean spans "
+             "about the lowest to the highest seed.", ""]
     head = ["task", "frames", "reading", "seeds", "mean [95% CI]", "IQM [95% CI]", "per seed", "ms/update"]
     head += [name for _, name in PROBED] if probed else []
     lines += ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
@@ -141,42 +151,49 @@ def table(paths, probe_paths=(), reps=2000, seed=0):
             row = [f"`{task}`", f"{frames // 1000}k", cell[2], str(len(seeds)), interval(cell, 2), interval(cell, 0),
                    values, "-" if ms is None else f"{ms:.1f}"]
             if probed:
-                figures = probed.get((task, cell[2]), {})
+                figures = probe_cell(probed, cell, seeds)
                 row += ["-" if not np.isfinite(figures.get(metric, np.nan)) else
                         f"{figures[metric]:.1f}" if metric == "effective_rank" else f"{figures[metric]:.2f}"
                         for metric, _ in PROBED]
             lines.append("| " + " | ".join(row) + " |")
     lines += ["", "Each reading against DrQ-v2 alone and against SRL's default: the difference of mean final returns "
               "with its 95% bootstrap interval (separated only where it excludes 0, with at least "
-              f"{MIN_SEEDS} seeds a side), and the follow-up rule: the reading's mean inside DrQ-v2's interval, or "
-              "above the default's mean by more than its own spread (std over seeds).", "",
+              f"{MIN_SEEDS} seeds a side), and the follow-up rule: the reading's mean inside DrQ-v2's interval or "
+              "above it, or above the default's mean by more than its own spread (sample std over seeds).", "",
               "| task | frames | reading | - DrQ-v2 [95% CI] | - default [95% CI] | follow up? |", "|---" * 6 + "|"]
     for task, frames in groups:
-        backbone, default = cells.get((task, frames, BACKBONE)), cells.get((task, frames, DEFAULT))
-        for cell in in_order(cells, task, frames)[1 if backbone else 0:]:
-            ours = [r for r, _ in cells[cell].values()]
+        backbone, default = (task, frames, BACKBONE), (task, frames, DEFAULT)
+        for cell in in_order(cells, task, frames):
+            if cell == backbone:
+                continue
+            ours = finals[cell]
             row = [f"`{task}`", f"{frames // 1000}k", cell[2]]
             for other in (backbone, default):
-                if not other or other is cells[cell]:
+                if other not in cells or other == cell:
                     row.append("-")
                     continue
-                theirs = [r for r, _ in other.values()]
-                diff, low, high = difference_interval(ours, theirs, reps, seed)
+                diff, low, high = difference_interval(ours, finals[other], reps, seed)
                 verdict = ("ahead" if low > 0 else "behind" if high < 0 else "not separated")
-                if min(len(ours), len(theirs)) < MIN_SEEDS:
-                    verdict = f"too few seeds ({min(len(ours), len(theirs))})"
+                if min(len(ours), len(finals[other])) < MIN_SEEDS:
+                    verdict = f"too few seeds ({min(len(ours), len(finals[other]))})"
                 row.append(f"{diff:+.0f} [{low:+.0f}, {high:+.0f}], {verdict}")
-            picked = []
-            if backbone:
-                low, high = scale[cell] * intervals[(task, frames, BACKBONE)][:, 2]
-                if low <= np.mean(ours) <= high:
-                    picked.append("inside DrQ-v2's interval")
-            if default and cell[2] != DEFAULT:
-                if np.mean(ours) - np.mean([r for r, _ in default.values()]) > np.std(ours):
-                    picked.append("above the default by more than its spread")
-            row.append("yes: " + "; ".join(picked) if picked else "no")
+            row.append(follow_up(cells, finals, intervals, scale, cell, backbone, default))
             lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
+
+
+def follow_up(cells, finals, intervals, scale, cell, backbone, default):
+    """The issue's rule for a reading's follow-up runs, or why it cannot be judged yet."""
+    compared = [c for c in (cell, backbone, default) if c in cells]
+    fewest = min(len(finals[c]) for c in compared)
+    if fewest < MIN_SEEDS:
+        return f"too few seeds ({fewest})"
+    mean, picked = np.mean(finals[cell]), []
+    if backbone in cells and mean >= scale[cell] * intervals[backbone][0, 2]:
+        picked.append("inside DrQ-v2's interval or above")
+    if default in cells and cell != default and mean - np.mean(finals[default]) > np.std(finals[cell], ddof=1):
+        picked.append("above the default by more than its spread")
+    return "yes: " + "; ".join(picked) if picked else "no"
 
 
 def main():
@@ -187,13 +204,14 @@ def main():
     rows.add_argument("out")
     rows.add_argument("--seed", type=int, action="append", help="only this seed (repeatable)")
     rows.add_argument("--keep", help="copy each run's config.yaml and eval.csv under this folder too")
+    rows.add_argument("--task", action="append", help="only this task, e.g. dmc/cartpole_swingup (repeatable)")
     tables = sub.add_parser("table")
     tables.add_argument("csv", nargs="+")
     tables.add_argument("--probe", nargs="+", default=(), help="probe.json files that srl probe wrote")
     tables.add_argument("--reps", type=int, default=2000)
     args = parser.parse_args()
     if args.command == "rows":
-        written = write_rows(Path(args.runs_dir), args.out, set(args.seed or ()), args.keep)
+        written = write_rows(Path(args.runs_dir), args.out, set(args.seed or ()), args.keep, set(args.task or ()))
         print(f"{len(written)} rows to {args.out}")
     else:
         print(table([Path(p) for p in args.csv], [Path(p) for p in args.probe], args.reps), end="")

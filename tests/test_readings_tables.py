@@ -16,8 +16,10 @@ pytestmark = pytest.mark.slow  # subprocesses that import rliable: seconds each
 TASK = "dmc/cartpole_swingup"
 
 
-def fake_run(root, reading, agent, seed, returns, update_seconds=(1.5, 2.5), updates=800, frames_per_eval=10000):
-    """A run directory as `srl sweep experiment=srl_readings` lays it out: config.yaml, eval.csv, train.csv."""
+def fake_run(root, reading, agent, seed, returns, update_seconds=(1.5, 2.5), updates=800, frames_per_eval=10000,
+             untimed=0):
+    """A run directory as `srl sweep experiment=srl_readings` lays it out: config.yaml, eval.csv, train.csv (its
+    first ``untimed`` rounds written before the timing columns existed, as in a run resumed across versions)."""
     run = root / reading / "dmc" / "cartpole_swingup" / agent / f"seed{seed}"
     run.mkdir(parents=True)
     (run / "config.yaml").write_text(yaml.safe_dump({
@@ -27,13 +29,14 @@ def fake_run(root, reading, agent, seed, returns, update_seconds=(1.5, 2.5), upd
         writer = csv.writer(f)
         writer.writerow(["frame", "episode_reward"])
         writer.writerows([(frames_per_eval * (k + 1), r) for k, r in enumerate(returns)])
+    rounds = len(update_seconds) + untimed
     with open(run / "train.csv", "w", newline="") as f:  # one episode a round, as with one environment
         writer = csv.writer(f)
         writer.writerow(["frame", "update", "episode_length", "frames_per_hour", "time_env", "time_render",
                          "time_act", "time_update"])
-        for k, seconds in enumerate(update_seconds):
-            writer.writerow([1000 * (k + 1), updates * (k + 1) // len(update_seconds), 1000, 3.6e6, 0.1, 0, 0.2,
-                             seconds])
+        for k in range(rounds):
+            timing = [3.6e6, 0.1, 0, 0.2, update_seconds[k - untimed]] if k >= untimed else [""] * 5
+            writer.writerow([1000 * (k + 1), updates * (k + 1) // rounds, 1000, *timing])
     return run
 
 
@@ -49,15 +52,19 @@ def line_of(text, *words):
 
 def test_rows_table_and_follow_up_rule_by_hand(tmp_path):
     runs = tmp_path / "srl_readings"
-    backbone = {1: 800.0, 2: 850.0, 3: 900.0}
-    default = {1: 500.0, 2: 600.0, 3: 700.0}
-    close = {1: 820.0, 2: 860.0, 3: 880.0}  # inside DrQ-v2's interval
-    low = {1: 100.0, 2: 110.0, 3: 120.0}  # below both
-    for seed in backbone:
-        fake_run(runs, "drqv2", "drqv2", seed, [10.0, backbone[seed]], update_seconds=(0.9, 1.1), updates=1000)
-        fake_run(runs, "default", "srl", seed, [20.0, default[seed]])
-        fake_run(runs, "coef05", "srl", seed, [30.0, close[seed]])
-        fake_run(runs, "margin_only", "srl", seed, [990.0, low[seed]])
+    readings = {  # reading: (agent, final return by seed)
+        "drqv2": ("drqv2", {1: 800.0, 2: 850.0, 3: 900.0}),
+        "default": ("srl", {1: 500.0, 2: 600.0, 3: 700.0}),
+        "coef05": ("srl", {1: 820.0, 2: 860.0, 3: 880.0}),  # inside DrQ-v2's interval, far above the default
+        "T1": ("srl", {1: 950.0, 2: 960.0, 3: 970.0}),  # above DrQ-v2's interval: it does not slow the backbone
+        "coef01": ("srl", {1: 640.0, 2: 660.0, 3: 680.0}),  # 60 above the default, sample std 20: picked
+        "eps_nll": ("srl", {1: 598.0, 2: 616.0, 3: 634.0}),  # 16 above, sample std 18 (population 14.7): not
+        "margin_only": ("srl", {1: 100.0, 2: 110.0, 3: 120.0, 4: 500.0, 5: 10.0}),  # five: the IQM is not the mean
+    }
+    for reading, (agent, finals) in readings.items():
+        for seed, final in finals.items():
+            timing = dict(update_seconds=(0.9, 1.1), updates=1000) if reading == "drqv2" else {}
+            fake_run(runs, reading, agent, seed, [990.0 if reading == "margin_only" else 10.0, final], **timing)
     fake_run(runs, "T3", "srl", 1, [5.0])  # unfinished: no final return, no row in the table
     (runs / "T3" / "dmc" / "cartpole_swingup" / "srl" / "seed1" / "config.yaml").write_text(yaml.safe_dump({
         "task_name": TASK, "seed": 1, "num_eval_episodes": 5, "experiment": "T3", "num_train_frames": 60000,
@@ -66,19 +73,18 @@ def test_rows_table_and_follow_up_rule_by_hand(tmp_path):
     script("rows", runs, out)
     with open(out, newline="") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 13
+    assert len(rows) == 3 * 6 + 5 + 1
     row = next(r for r in rows if r["reading"] == "margin_only" and r["seed"] == "2")
     assert (float(row["final_return"]), float(row["best_return"]), row["frames"]) == (110.0, 990.0, "20000")
     assert float(row["ms_per_update"]) == pytest.approx(1000 * (1.5 + 2.5) / 800)  # 5 ms
     assert float(next(r for r in rows if r["reading"] == "drqv2")["ms_per_update"]) == pytest.approx(2.0)
 
-    probes = []
+    probes = []  # as srl probe names runs: a lone run by its agent folder, so the reading comes from its path
     for reading, agent, spread in (("drqv2", "drqv2", 0.2), ("default", "srl", 0.8)):
-        for seed in (1, 2):  # an earlier frame of seed 1 too: the table takes each run's latest
-            frames = (10000, 20000) if seed == 1 else (20000,)
-            for frame in frames:
-                probes.append({"run": f"runs/{reading}/seed{seed}", "method": f"{reading}/{agent}", "task": TASK,
-                               "seed": seed, "frame": frame, "encoder": {},
+        for seed in (1, 2, 4):  # seed 4 is no seed of these rows: left out of their means
+            for frame in ((10000, 20000) if seed == 1 else (20000,)):  # each run's latest frame counts
+                probes.append({"run": f"runs/srl_readings/{reading}/dmc/cartpole_swingup/{agent}/seed{seed}",
+                               "method": agent, "task": TASK, "seed": seed, "frame": frame, "encoder": {},
                                "latent": {"spread": spread * seed if frame == 20000 else 99.0, "effective_rank": 12.0,
                                           "value_alignment": 0.5, "task_r2": None}})
     probe_json = tmp_path / "probe.json"
@@ -86,34 +92,48 @@ def test_rows_table_and_follow_up_rule_by_hand(tmp_path):
     text = script("table", out, "--reps", "500", "--probe", probe_json)
     assert "T3" not in text
     lines = text.splitlines()
-    order = [next(k for k, x in enumerate(lines) if f"| {name} |" in x) for name in ("drqv2", "default", "coef05",
-                                                                                     "margin_only")]
+    order = [next(k for k, x in enumerate(lines) if f"| {name} |" in x)
+             for name in ("drqv2", "default", "T1", "coef01", "coef05", "eps_nll", "margin_only")]
     assert order == sorted(order)  # the backbone, the default, then the readings by name
     first = line_of(text, "| default | 3 |")
     assert "| 600 [" in first and "500 600 700" in first and "| 5.0 |" in first
     assert first.endswith(f"| {0.8 * 1.5:.2f} | 12.0 | 0.50 | - |")  # spread: seeds 1 and 2 at their last frame
     assert line_of(text, "| drqv2 | 3 |").endswith(f"| 2.0 | {0.2 * 1.5:.2f} | 12.0 | 0.50 | - |")
     assert line_of(text, "| coef05 | 3 |").endswith("| - | - | - | - |")  # not probed
+    five = line_of(text, "| margin_only | 5 |")
+    assert f"| {np.mean([100, 110, 120, 500, 10]):.0f} [" in five and "| 110 [" in five  # mean 168, IQM 110
 
-    compared = line_of(text, "| margin_only |", "], ")
-    assert f"{np.mean(list(low.values())) - 850.0:+.0f} [" in compared and "behind" in compared
-    assert compared.endswith("| no |")
-    follow = [x for x in lines if x.startswith("| `dmc") and "], " in x]
-    coef05 = next(x for x in follow if "| coef05 |" in x)
-    assert "inside DrQ-v2's interval" in coef05 and "above the default by more than its spread" in coef05
-    assert "not separated" in coef05.split("|")[4] and "ahead" in coef05.split("|")[5]
-    assert not any("| drqv2 |" in x for x in follow)  # the backbone is not compared with itself
+    compared = {x.split(" | ")[2]: x for x in lines if x.startswith("| `dmc") and "], " in x}
+    assert "drqv2" not in compared  # the backbone is not compared with itself
+    assert f"{168 - 850:+.0f} [" in compared["margin_only"] and "behind" in compared["margin_only"]
+    assert compared["margin_only"].endswith("| no |")
+    assert "inside DrQ-v2's interval" in compared["coef05"] and "above the default by" in compared["coef05"]
+    assert "not separated" in compared["coef05"].split("|")[4] and "ahead" in compared["coef05"].split("|")[5]
+    assert compared["T1"].endswith("| yes: inside DrQ-v2's interval or above; above the default by more than its "
+                                   "spread |")
+    assert compared["coef01"].endswith("| yes: above the default by more than its spread |")
+    assert compared["eps_nll"].endswith("| no |")
+    assert compared["default"].endswith("| no |")
 
 
-def test_too_few_seeds_and_a_seed_twice(tmp_path):
+def test_too_few_seeds_untimed_rounds_and_a_seed_twice(tmp_path):
     runs = tmp_path / "g"
     for seed in (1, 2):
-        fake_run(runs, "drqv2", "drqv2", seed, [100.0 * seed])
-        fake_run(runs, "default", "srl", seed, [90.0 * seed])
+        timing = dict(update_seconds=(), untimed=2) if seed == 1 else {}  # seed 1: every round untimed
+        fake_run(runs, "drqv2", "drqv2", seed, [100.0 * seed], **timing)
+        fake_run(runs, "default", "srl", seed, [90.0 * seed], update_seconds=(2.0,), updates=800, untimed=1)
     out = tmp_path / "rows.csv"
-    script("rows", runs, out, "--keep", tmp_path / "kept")
+    script("rows", runs, out, "--keep", tmp_path / "kept", "--task", TASK)
     assert len(list((tmp_path / "kept").rglob("eval.csv"))) == 4
-    assert "too few seeds (2)" in line_of(script("table", out, "--reps", "200"), "| default |", "[", "too few")
+    with open(out, newline="") as f:
+        ms = {(r["reading"], r["seed"]): r["ms_per_update"] for r in csv.DictReader(f)}
+    assert ms[("drqv2", "1")] == "nan"  # nothing timed: no figure, not zero
+    assert float(ms[("default", "1")]) == pytest.approx(1000 * 2.0 / 400)  # the timed round's 400 updates only
+    text = script("table", out, "--reps", "200")
+    assert line_of(text, "| drqv2 | 2 |").endswith("| 5.0 |")  # the mean over the seeds that have a figure
+    compared = line_of(text, "| default |", "], ")
+    assert "too few seeds (2)" in compared and compared.endswith("| too few seeds (2) |")
+    assert "0 rows" in script("rows", runs, tmp_path / "none.csv", "--task", "dmc/cup_catch")
     twice = subprocess.run([sys.executable, str(SCRIPT), "table", str(out), str(out)], capture_output=True,
                            text=True, cwd=ROOT)
     assert twice.returncode != 0 and "appears twice" in twice.stderr
