@@ -50,6 +50,7 @@ nav:
       - The fidelity ablation: experiments/fidelity.md
       - The probe study: experiments/probe-study.md
       - bf16 and learning: experiments/bf16.md
+      - SRL's readings: experiments/srl-readings.md
   - Speed: speed.md
   - Design: design.md
   - Decisions: decisions.md
