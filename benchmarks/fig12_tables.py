@@ -15,13 +15,11 @@ SRL as their update steps it minus their method, with its 95% bootstrap interval
 (the interval excludes 0).
 """
 
-import argparse
-import csv
 from pathlib import Path
 
 import numpy as np
 
-from srl.analysis.runs import find_runs, keep_files
+from srl.analysis.seed_rows import command_line, final_rows, read_cells, write_rows as write_csv
 from srl.analysis.stats import aggregate, difference_interval
 
 FIELDS = ["task", "noise_dims", "method", "seed", "final_return", "best_return", "frames", "num_train_frames"]
@@ -46,40 +44,15 @@ def method_label(run):
 
 
 def write_rows(runs_dir, out, seeds=None, keep=None):
-    rows = []
-    for run in find_runs(runs_dir):
-        if seeds and run.seed not in seeds:
-            continue
-        frames, returns = run.curve("episode_reward")
-        if not returns:
-            continue
-        if keep:
-            keep_files(run, runs_dir, keep)
-        rows.append({"task": run.task, "noise_dims": run.config["noise_dims"], "method": method_label(run),
-                     "seed": run.seed, "final_return": returns[-1], "best_return": max(returns),
-                     "frames": int(frames[-1]), "num_train_frames": run.num_train_frames})
-    with open(out, "w", newline="") as f:
-        writer = csv.DictWriter(f, FIELDS)
-        writer.writeheader()
-        writer.writerows(rows)
-    return rows
+    rows = [{**row, "noise_dims": run.config["noise_dims"], "method": method_label(run)}
+            for run, row in final_rows(runs_dir, seeds, keep=keep)]
+    return write_csv(out, FIELDS, rows)
 
 
 def read_rows(paths):
     """{(task, N_m, budget frames, method): {seed: final return}} over the CSVs given; a seed found twice is refused."""
-    cells = {}
-    for path in paths:
-        with open(path, newline="") as f:
-            for row in csv.DictReader(f):
-                if int(row["frames"]) < int(row["num_train_frames"]):
-                    continue  # an unfinished run is no final return
-                cell = (row["task"], int(row["noise_dims"]), int(row["num_train_frames"]), row["method"])
-                seeds = cells.setdefault(cell, {})
-                seed = int(row["seed"])
-                if seed in seeds:
-                    raise SystemExit(f"{path}: {cell} seed {seed} appears twice: pass each slice once")
-                seeds[seed] = float(row["final_return"])
-    return cells
+    return read_cells(paths, lambda r: (r["task"], int(r["noise_dims"]), int(r["num_train_frames"]), r["method"]),
+                      lambda r: float(r["final_return"]))
 
 
 def table(paths, reps=2000, seed=0):
@@ -119,16 +92,7 @@ def table(paths, reps=2000, seed=0):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    rows = sub.add_parser("rows")
-    rows.add_argument("runs_dir")
-    rows.add_argument("out")
-    rows.add_argument("--seed", type=int, action="append", help="only this seed (repeatable)")
-    rows.add_argument("--keep", help="copy each run's config.yaml and eval.csv under this folder too")
-    tables = sub.add_parser("table")
-    tables.add_argument("csv", nargs="+")
-    tables.add_argument("--reps", type=int, default=2000)
+    parser, _, _ = command_line(__doc__.splitlines()[0])
     args = parser.parse_args()
     if args.command == "rows":
         written = write_rows(Path(args.runs_dir), args.out, set(args.seed or ()), args.keep)

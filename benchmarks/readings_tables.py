@@ -22,13 +22,12 @@ whether the issue's follow-up rule picks it: its mean inside DrQ-v2's interval o
 not slow the backbone), or above the default's mean by more than its own spread (the sample std over seeds).
 """
 
-import argparse
 import csv
 from pathlib import Path
 
 import numpy as np
 
-from srl.analysis.runs import find_runs, keep_files
+from srl.analysis.seed_rows import command_line, final_rows, read_cells, write_rows as write_csv
 from srl.analysis.speed import speed
 from srl.analysis.stats import SCORES, aggregate, difference_interval
 
@@ -64,42 +63,18 @@ def update_time(run):
 
 def write_rows(runs_dir, out, seeds=None, keep=None, tasks=None):
     rows = []
-    for run in find_runs(runs_dir):
-        if (seeds and run.seed not in seeds) or (tasks and run.task not in tasks):
-            continue
-        frames, returns = run.curve("episode_reward")
-        if not returns:
-            continue
-        if keep:
-            keep_files(run, runs_dir, keep)
+    for run, row in final_rows(runs_dir, seeds, tasks, keep):
         updates, ms = update_time(run)
-        rows.append({"task": run.task, "reading": reading_of(run.path, run.task), "agent": run.config["agent"]["name"],
-                     "seed": run.seed, "final_return": returns[-1], "best_return": max(returns),
-                     "frames": int(frames[-1]), "num_train_frames": run.num_train_frames, "updates": updates,
-                     "ms_per_update": f"{ms:.3f}"})
-    with open(out, "w", newline="") as f:
-        writer = csv.DictWriter(f, FIELDS)
-        writer.writeheader()
-        writer.writerows(rows)
-    return rows
+        rows.append({**row, "reading": reading_of(run.path, run.task), "agent": run.config["agent"]["name"],
+                     "updates": updates, "ms_per_update": f"{ms:.3f}"})
+    return write_csv(out, FIELDS, rows)
 
 
 def read_rows(paths):
     """{(task, budget frames, reading): {seed: (final return, ms per update)}}, finished runs only; a seed found
     twice is refused."""
-    cells = {}
-    for path in paths:
-        with open(path, newline="") as f:
-            for row in csv.DictReader(f):
-                if int(row["frames"]) < int(row["num_train_frames"]):
-                    continue  # an unfinished run is no final return
-                cell = (row["task"], int(row["num_train_frames"]), row["reading"])
-                seeds = cells.setdefault(cell, {})
-                seed = int(row["seed"])
-                if seed in seeds:
-                    raise SystemExit(f"{path}: {cell} seed {seed} appears twice: pass each slice once")
-                seeds[seed] = (float(row["final_return"]), float(row["ms_per_update"]))
-    return cells
+    return read_cells(paths, lambda r: (r["task"], int(r["num_train_frames"]), r["reading"]),
+                      lambda r: (float(r["final_return"]), float(r["ms_per_update"])))
 
 
 def probe_figures(paths):
@@ -119,7 +94,8 @@ def probe_cell(probed, cell, seeds):
 
 def in_order(cells, task, frames):
     """One task's cells: DrQ-v2 alone, SRL's default, then the readings by name."""
-    return sorted((c for c in cells if c[:2] == (task, frames)), key=lambda c: (c[2] != BACKBONE, c[2] != DEFAULT, c[2]))
+    here = [c for c in cells if c[:2] == (task, frames)]
+    return sorted(here, key=lambda c: (c[2] != BACKBONE, c[2] != DEFAULT, c[2]))
 
 
 def table(paths, probe_paths=(), reps=2000, seed=0):
@@ -197,18 +173,9 @@ def follow_up(cells, finals, intervals, scale, cell, backbone, default):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    rows = sub.add_parser("rows")
-    rows.add_argument("runs_dir")
-    rows.add_argument("out")
-    rows.add_argument("--seed", type=int, action="append", help="only this seed (repeatable)")
-    rows.add_argument("--keep", help="copy each run's config.yaml and eval.csv under this folder too")
+    parser, rows, tables = command_line(__doc__.splitlines()[0])
     rows.add_argument("--task", action="append", help="only this task, e.g. dmc/cartpole_swingup (repeatable)")
-    tables = sub.add_parser("table")
-    tables.add_argument("csv", nargs="+")
     tables.add_argument("--probe", nargs="+", default=(), help="probe.json files that srl probe wrote")
-    tables.add_argument("--reps", type=int, default=2000)
     args = parser.parse_args()
     if args.command == "rows":
         written = write_rows(Path(args.runs_dir), args.out, set(args.seed or ()), args.keep, set(args.task or ()))
