@@ -3,7 +3,7 @@ description: >-
   readings (docs/experiments/fig12.md): their method's 2 x 2 (norm; their intrinsic reward + inverse dynamics),
   SRL as their update steps it (variant=srl_their_update) bare and with their IR + ID, and SRL at its own
   defaults, on the sparse Gym tasks with N_m = 1, 2, 3, 10 seeds, the presets' budgets (50k / 100k steps, batch
-  512), seeds first. The cartpole panel with N_m = 1 at 3 seeds is the slice these CPUs can afford (about 23
+  512), seeds first. The cartpole panel with N_m = 1 at 3 seeds is the slice these CPUs can afford (28 to 42
   core-minutes a run): --only seed=1,2,3 --only task=gym/continuous_cartpole --only noise_dims=1
   --only method=srl_theirs,srl_theirs_ir_id,kemertas,kemertas_norm_only.
 axes:
