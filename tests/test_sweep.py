@@ -259,3 +259,24 @@ overrides: [task=dmc/cartpole_swingup, {', '.join(TINY_STATES)}]
         load_grid(str(grid), only=parse_only(["setting=medium"]))
     with pytest.raises(UserError, match="is not AXIS=VALUE"):
         parse_only(["seed"])
+
+
+def test_the_progress_line_counts_a_restarted_run_from_where_it_restarted(tmp_path):
+    """A run started over (no checkpoint, or an earlier one) rewrites train.csv from there: its frames count from the
+    restart, not negative against the frame it had reached before."""
+    from srl.sweep.runner import FramesGained
+
+    header = "frame,step,update\n"
+    resumed, restarted = tmp_path / "resumed", tmp_path / "restarted"
+    for run_dir, frame in ((resumed, 3000), (restarted, 5000)):
+        run_dir.mkdir()
+        (run_dir / "train.csv").write_text(header + f"{frame},{frame},{frame}\n")
+    gained = FramesGained([resumed, restarted, tmp_path / "not_started"])
+    assert gained() == 0
+    (resumed / "train.csv").write_text(header + "3000,3000,3000\n3400,3400,3400\n")
+    (restarted / "train.csv").write_text(header + "100,100,100\n")  # started over: 5000 -> 100
+    assert gained() == 400
+    (restarted / "train.csv").write_text(header + "100,100,100\n700,700,700\n")
+    (tmp_path / "not_started").mkdir()
+    (tmp_path / "not_started" / "train.csv").write_text(header + "50,50,50\n")
+    assert gained() == 400 + 600 + 50

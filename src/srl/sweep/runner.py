@@ -64,6 +64,23 @@ def frames_done(run_dir):
         return 0
 
 
+class FramesGained:
+    """Frames trained since the sweep began, summed over its runs, for the progress line. A run that restarts from
+    an earlier checkpoint, or from scratch, rewrites train.csv from there, so each run's baseline is the fewest
+    frames seen so far, not the first: otherwise a restarted run counts negative frames."""
+
+    def __init__(self, run_dirs):
+        self.baselines = {Path(run_dir): frames_done(run_dir) for run_dir in run_dirs}
+
+    def __call__(self):
+        gained = 0
+        for run_dir, baseline in self.baselines.items():
+            now = frames_done(run_dir)
+            self.baselines[run_dir] = min(baseline, now)
+            gained += now - self.baselines[run_dir]
+        return gained
+
+
 def finished(run):
     path = run.run_dir / "eval.csv"
     if not path.is_file():
@@ -116,7 +133,7 @@ def sweep(grid, address=None, retries=3, progress_every=30.0, say=print):
     threads = max(1, int(res.cpus))
     say(f"{grid.name}: {len(todo)} of {len(grid.runs)} runs to go on Ray "
         f"({ray.cluster_resources().get('CPU', 0):g} CPUs, {ray.cluster_resources().get('GPU', 0):g} GPUs)")
-    started, start_frames = time.time(), {id(run): frames_done(run.run_dir) for run in todo}
+    started, frames_gained = time.time(), FramesGained(run.run_dir for run in todo)
     refs = {remote.remote(run.overrides, threads): run for run in todo}
     pending, done, failures, reported = list(refs), 0, [], 0.0
     # Set after ray.init, which installs its own SIGTERM handler (an abort) in this process.
@@ -136,7 +153,7 @@ def sweep(grid, address=None, retries=3, progress_every=30.0, say=print):
                                      type(cause).__name__))
             if ready or not pending or time.time() - reported >= progress_every:
                 reported = time.time()
-                frames = sum(frames_done(run.run_dir) - start_frames[id(run)] for run in todo)
+                frames = frames_gained()
                 hours = max(time.time() - started, 1e-9) / 3600
                 running = sum(_started(refs[ref], started) for ref in pending)
                 say(f"{grid.name}: {done} done, {running} running, {len(pending) - running} queued, "
