@@ -9,7 +9,8 @@
 
 ``rows``: a CSV row per run of a readings grid (its reading: the folder above its task folders, as the grid names
 it; task, seed, final and best evaluation return, the frames it reached, and its time per update: the seconds its
-train.csv timed updating over the updates made in those rounds, compilation and all), the rows a slice commits
+train.csv timed updating over the updates made in those rounds, compilation and all; and SRL's own log at the end
+of training: its target, the latent distance it acts on, the trunk's saturation), the rows a slice commits
 (``runs/`` is not kept); ``--keep DIR`` copies each run's config.yaml and eval.csv under DIR, for ``srl plot`` and
 ``srl stats``.
 
@@ -20,6 +21,7 @@ milliseconds per update, and, given ``--probe``, the mean over the row's seeds o
 alone and against SRL's default: the difference of mean final returns with its 95% bootstrap interval, and
 whether the issue's follow-up rule picks it: its mean inside DrQ-v2's interval or above it (a reading that does
 not slow the backbone), or above the default's mean by more than its own spread (the sample std over seeds).
+Last, SRL's own log per row, mean over seeds.
 """
 
 import csv
@@ -31,8 +33,12 @@ from srl.analysis.seed_rows import command_line, final_rows, read_cells, write_r
 from srl.analysis.speed import speed
 from srl.analysis.stats import SCORES, aggregate, difference_interval
 
+# SRL's own log at the end of training (train.csv): its target, the latent distance it acts on, and the share of the
+# trunk's tanh units saturated; where the loss drives the latent, not only how the returns came out.
+LOGGED = [("bisim_target", "target"), ("latent_distance", "latent distance"), ("trunk_saturation", "saturation")]
+LOG_TAIL = 0.1  # the last tenth of the rounds that logged a column: the loss as training left it
 FIELDS = ["task", "reading", "agent", "seed", "final_return", "best_return", "frames", "num_train_frames",
-          "updates", "ms_per_update"]
+          "updates", "ms_per_update", *(column for column, _ in LOGGED)]
 BACKBONE, DEFAULT = "drqv2", "default"  # the grid's labels of DrQ-v2 alone and of SRL at its defaults
 PROBED = [("spread", "spread"), ("effective_rank", "eff. rank"), ("value_alignment", "value align."),
           ("task_r2", "task R^2")]
@@ -61,20 +67,35 @@ def update_time(run):
     return timed, (1000.0 * seconds / timed if timed and seconds else float("nan"))
 
 
+def logged_at_end(run):
+    """{column: its mean over the last tenth of the train.csv rows that logged it} for LOGGED; "" where none did
+    (DrQ-v2 alone, or a run before its first update)."""
+    train_csv, values = run.path / "train.csv", {column: [] for column, _ in LOGGED}
+    if train_csv.is_file():
+        with open(train_csv, newline="") as f:
+            for row in csv.DictReader(f):
+                for column in values:
+                    if row.get(column):
+                        values[column].append(float(row[column]))
+    tails = {column: v[-max(1, int(round(LOG_TAIL * len(v)))):] for column, v in values.items()}
+    return {column: f"{np.mean(v):.4g}" if v else "" for column, v in tails.items()}
+
+
 def write_rows(runs_dir, out, seeds=None, keep=None, tasks=None):
     rows = []
     for run, row in final_rows(runs_dir, seeds, tasks, keep):
         updates, ms = update_time(run)
         rows.append({**row, "reading": reading_of(run.path, run.task), "agent": run.config["agent"]["name"],
-                     "updates": updates, "ms_per_update": f"{ms:.3f}"})
+                     "updates": updates, "ms_per_update": f"{ms:.3f}", **logged_at_end(run)})
     return write_csv(out, FIELDS, rows)
 
 
 def read_rows(paths):
-    """{(task, budget frames, reading): {seed: (final return, ms per update)}}, finished runs only; a seed found
-    twice is refused."""
+    """{(task, budget frames, reading): {seed: (final return, ms per update, {logged column: value or NaN})}},
+    finished runs only; a seed found twice is refused. Rows from before the logged columns have NaN there."""
     return read_cells(paths, lambda r: (r["task"], int(r["num_train_frames"]), r["reading"]),
-                      lambda r: (float(r["final_return"]), float(r["ms_per_update"])))
+                      lambda r: (float(r["final_return"]), float(r["ms_per_update"]),
+                                 {c: float(r[c]) if r.get(c) else np.nan for c, _ in LOGGED}))
 
 
 def probe_figures(paths):
@@ -102,7 +123,7 @@ def table(paths, probe_paths=(), reps=2000, seed=0):
     cells = read_rows(paths)
     probed = probe_figures(probe_paths) if probe_paths else {}
     scale = {cell: SCORES[cell[0].partition("/")[0]][1] for cell in cells}
-    finals = {cell: [r for _, (r, _) in sorted(seeds.items())] for cell, seeds in cells.items()}  # in seed order
+    finals = {cell: [v[0] for _, v in sorted(seeds.items())] for cell, seeds in cells.items()}  # in seed order
     matrices = {cell: np.array([[r / scale[cell]] for r in finals[cell]]) for cell in cells}
     points, intervals = aggregate(matrices, reps=reps, seed=seed)  # IQM, median, mean, optimality gap
 
@@ -122,8 +143,9 @@ def table(paths, probe_paths=(), reps=2000, seed=0):
     for task, frames in groups:
         for cell in in_order(cells, task, frames):
             seeds = cells[cell]
-            values = " ".join(f"{r:.0f}" for _, (r, _) in sorted(seeds.items()))
-            ms = np.nanmean([m for _, m in seeds.values()]) if any(np.isfinite(m) for _, m in seeds.values()) else None
+            values = " ".join(f"{v[0]:.0f}" for _, v in sorted(seeds.items()))
+            times = [v[1] for v in seeds.values()]
+            ms = np.nanmean(times) if any(np.isfinite(m) for m in times) else None
             row = [f"`{task}`", f"{frames // 1000}k", cell[2], str(len(seeds)), interval(cell, 2), interval(cell, 0),
                    values, "-" if ms is None else f"{ms:.1f}"]
             if probed:
@@ -155,7 +177,24 @@ def table(paths, probe_paths=(), reps=2000, seed=0):
                 row.append(f"{diff:+.0f} [{low:+.0f}, {high:+.0f}], {verdict}")
             row.append(follow_up(cells, finals, intervals, scale, cell, backbone, default))
             lines.append("| " + " | ".join(row) + " |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + logged_table(cells, groups)) + "\n"
+
+
+def logged_table(cells, groups):
+    """SRL's own log at the end of training, mean over each row's seeds that logged it; nothing where no row did."""
+    def mean(cell, column):
+        logged = [v[2][column] for v in cells[cell].values() if np.isfinite(v[2][column])]
+        return f"{np.mean(logged):.3g}" if logged else "-"
+
+    rows = [[f"`{cell[0]}`", f"{cell[1] // 1000}k", cell[2], *(mean(cell, c) for c, _ in LOGGED)]
+            for task, frames in groups for cell in in_order(cells, task, frames)]
+    if all(value == "-" for row in rows for value in row[3:]):
+        return []
+    head = ["task", "frames", "reading", *(name for _, name in LOGGED)]
+    return ["", f"SRL's own log at the end of training (train.csv, the mean over the last {LOG_TAIL:.0%} of the rounds "
+            "that logged it, then over seeds): its target, the latent distance it acts on, and the share of the "
+            "critic trunk's tanh units saturated.", "", "| " + " | ".join(head) + " |", "|---" * len(head) + "|",
+            *("| " + " | ".join(row) + " |" for row in rows)]
 
 
 def follow_up(cells, finals, intervals, scale, cell, backbone, default):

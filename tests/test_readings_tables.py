@@ -17,9 +17,11 @@ TASK = "dmc/cartpole_swingup"
 
 
 def fake_run(root, reading, agent, seed, returns, update_seconds=(1.5, 2.5), updates=800, frames_per_eval=10000,
-             untimed=0):
+             untimed=0, logged=None):
     """A run directory as `srl sweep experiment=srl_readings` lays it out: config.yaml, eval.csv, train.csv (its
-    first ``untimed`` rounds written before the timing columns existed, as in a run resumed across versions)."""
+    first ``untimed`` rounds written before the timing columns existed, as in a run resumed across versions;
+    ``logged``: {column: a value or "" per round}, SRL's own log)."""
+    logged = logged or {}
     run = root / reading / "dmc" / "cartpole_swingup" / agent / f"seed{seed}"
     run.mkdir(parents=True)
     (run / "config.yaml").write_text(yaml.safe_dump({
@@ -33,10 +35,11 @@ def fake_run(root, reading, agent, seed, returns, update_seconds=(1.5, 2.5), upd
     with open(run / "train.csv", "w", newline="") as f:  # one episode a round, as with one environment
         writer = csv.writer(f)
         writer.writerow(["frame", "update", "episode_length", "frames_per_hour", "time_env", "time_render",
-                         "time_act", "time_update"])
+                         "time_act", "time_update", *logged])
         for k in range(rounds):
             timing = [3.6e6, 0.1, 0, 0.2, update_seconds[k - untimed]] if k >= untimed else [""] * 5
-            writer.writerow([1000 * (k + 1), updates * (k + 1) // rounds, 1000, *timing])
+            writer.writerow([1000 * (k + 1), updates * (k + 1) // rounds, 1000, *timing,
+                             *(values[k] for values in logged.values())])
     return run
 
 
@@ -133,7 +136,36 @@ def test_too_few_seeds_untimed_rounds_and_a_seed_twice(tmp_path):
     assert line_of(text, "| drqv2 | 2 |").endswith("| 5.0 |")  # the mean over the seeds that have a figure
     compared = line_of(text, "| default |", "], ")
     assert "too few seeds (2)" in compared and compared.endswith("| too few seeds (2) |")
+    assert "SRL's own log" not in text  # no run logged SRL's columns: no such table
     assert "0 rows" in script("rows", runs, tmp_path / "none.csv", "--task", "dmc/cup_catch")
     twice = subprocess.run([sys.executable, str(SCRIPT), "table", str(out), str(out)], capture_output=True,
                            text=True, cwd=ROOT)
     assert twice.returncode != 0 and "appears twice" in twice.stderr
+
+
+def test_srls_own_log_at_the_end_of_training_by_hand(tmp_path):
+    """The target, latent distance and saturation columns: the mean of the last tenth of the rounds that logged
+    each (rounds before the first update log nothing), then over seeds; "-" where no seed logged a column."""
+    runs, rounds = tmp_path / "g", 20
+    for seed in (1, 2, 3):
+        fake_run(runs, "drqv2", "drqv2", seed, [800.0], update_seconds=(1.0,) * rounds)  # logs none of them
+        fake_run(runs, "default", "srl", seed, [500.0], update_seconds=(1.0,) * rounds, logged={
+            "bisim_target": [float(seed * k) for k in range(rounds)],  # 20 rounds: the last 2
+            "latent_distance": ["", ""] + [float(k) for k in range(2, rounds)],  # 18 logged: round(1.8) = 2 rounds
+            "trunk_saturation": [""] * (rounds - 1) + [0.25 * seed]})  # 1 logged: that one
+        fake_run(runs, "latent_head", "srl", seed, [600.0], update_seconds=(1.0,) * rounds, logged={
+            "bisim_target": [3.0] * rounds, "latent_distance": [2.0] * rounds, "trunk_saturation": [""] * rounds})
+    out = tmp_path / "rows.csv"
+    script("rows", runs, out)
+    with open(out, newline="") as f:
+        rows = {(r["reading"], r["seed"]): r for r in csv.DictReader(f)}
+    first = rows[("default", "2")]
+    assert float(first["bisim_target"]) == pytest.approx(2 * (18 + 19) / 2)
+    assert float(first["latent_distance"]) == pytest.approx((18 + 19) / 2)
+    assert float(first["trunk_saturation"]) == pytest.approx(0.5)
+    assert rows[("drqv2", "1")]["bisim_target"] == "" and rows[("latent_head", "1")]["trunk_saturation"] == ""
+    text = script("table", out, "--reps", "200")
+    log = text[text.index("SRL's own log"):]
+    assert line_of(log, "| default |").endswith(f"| {2 * 18.5:.3g} | 18.5 | 0.5 |")  # targets 18.5, 37, 55.5
+    assert line_of(log, "| latent_head |").endswith("| 3 | 2 | - |")
+    assert line_of(log, "| drqv2 |").endswith("| - | - | - |")
