@@ -17,8 +17,8 @@ of training: its target, the latent distance it acts on, the trunk's saturation)
 ``table``: per task and budget, a row per reading: the mean and the IQM of the final return over seeds, each with
 its 95% stratified-bootstrap interval (rliable, as ``srl stats``, on the suite's [0, 1] score), each seed's value,
 milliseconds per update, and, given ``--probe``, the mean over the row's seeds of the latent's probe figures
-(spread, effective rank, value alignment, task R^2: ``docs/probes.md``). Then each reading against the backbone
-alone and against SRL's default: the difference of mean final returns with its 95% bootstrap interval, and
+(spread, effective rank, saturation, value alignment, task R^2: ``docs/probes.md``). Then each reading against
+the backbone alone and against SRL's default: the difference of mean final returns with its 95% bootstrap interval, and
 whether the issue's follow-up rule picks it: its mean inside DrQ-v2's interval or above it (a reading that does
 not slow the backbone), or above the default's mean by more than its own spread (the sample std over seeds).
 Last, SRL's own log per row, mean over seeds.
@@ -40,7 +40,8 @@ LOG_TAIL = 0.1  # the last tenth of the rounds that logged a column: the loss as
 FIELDS = ["task", "reading", "agent", "seed", "final_return", "best_return", "frames", "num_train_frames",
           "updates", "ms_per_update", *(column for column, _ in LOGGED)]
 BACKBONE, DEFAULT = "drqv2", "default"  # the grid's labels of DrQ-v2 alone and of SRL at its defaults
-PROBED = [("spread", "spread"), ("effective_rank", "eff. rank"), ("value_alignment", "value align."),
+PROBED = [("spread", "spread"), ("effective_rank", "eff. rank"), ("saturation", "saturation"),
+          ("value_alignment", "value align."),
           ("task_r2", "task R^2")]
 MIN_SEEDS = 3  # fewer seeds a side make no interval worth the name: said, not judged
 

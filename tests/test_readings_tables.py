@@ -89,7 +89,7 @@ def test_rows_table_and_follow_up_rule_by_hand(tmp_path):
                 probes.append({"run": f"runs/srl_readings/{reading}/dmc/cartpole_swingup/{agent}/seed{seed}",
                                "method": agent, "task": TASK, "seed": seed, "frame": frame, "encoder": {},
                                "latent": {"spread": spread * seed if frame == 20000 else 99.0, "effective_rank": 12.0,
-                                          "value_alignment": 0.5, "task_r2": None}})
+                                          "saturation": 0.1 * seed, "value_alignment": 0.5, "task_r2": None}})
     probe_json = tmp_path / "probe.json"
     probe_json.write_text(json.dumps(probes))
     text = script("table", out, "--reps", "500", "--probe", probe_json)
@@ -100,9 +100,9 @@ def test_rows_table_and_follow_up_rule_by_hand(tmp_path):
     assert order == sorted(order)  # the backbone, the default, then the readings by name
     first = line_of(text, "| default | 3 |")
     assert "| 600 [" in first and "500 600 700" in first and "| 5.0 |" in first
-    assert first.endswith(f"| {0.8 * 1.5:.2f} | 12.0 | 0.50 | - |")  # spread: seeds 1 and 2 at their last frame
-    assert line_of(text, "| drqv2 | 3 |").endswith(f"| 2.0 | {0.2 * 1.5:.2f} | 12.0 | 0.50 | - |")
-    assert line_of(text, "| coef05 | 3 |").endswith("| - | - | - | - |")  # not probed
+    assert first.endswith(f"| {0.8 * 1.5:.2f} | 12.0 | 0.15 | 0.50 | - |")  # spread: seeds 1 and 2 at their last frame
+    assert line_of(text, "| drqv2 | 3 |").endswith(f"| 2.0 | {0.2 * 1.5:.2f} | 12.0 | 0.15 | 0.50 | - |")
+    assert line_of(text, "| coef05 | 3 |").endswith("| - | - | - | - | - |")  # not probed
     five = line_of(text, "| margin_only | 5 |")
     assert f"| {np.mean([100, 110, 120, 500, 10]):.0f} [" in five and "| 110 [" in five  # mean 168, IQM 110
 
