@@ -6,6 +6,7 @@
         --task dmc/cartpole_swingup --seed 1 --keep benchmarks/results/srl_readings_runs
     python benchmarks/readings_tables.py table benchmarks/results/srl_readings_*.csv \
         --probe benchmarks/results/srl_readings_probe_*/probe.json
+    python benchmarks/readings_tables.py curves benchmarks/results/srl_readings_runs docs/figures/srl_readings.png
 
 ``rows``: a CSV row per run of a readings grid (its reading: the folder above its task folders, as the grid names
 it; task, seed, final and best evaluation return, the frames it reached, and its time per update: the seconds its
@@ -22,6 +23,10 @@ the backbone alone and against SRL's default: the difference of mean final retur
 whether the issue's follow-up rule picks it: its mean inside DrQ-v2's interval or above it (a reading that does
 not slow the backbone), or above the default's mean by more than its own spread (the sample std over seeds).
 Last, SRL's own log per row, mean over seeds.
+
+``curves``: the kept runs' mean evaluation return over seeds (each seed faintly), a row of panels per task and budget,
+a panel per group of readings (the controls; which latent, how strongly, when; the target; f_theta and the model),
+each with DrQ-v2 alone and the default beside them.
 """
 
 import csv
@@ -44,6 +49,14 @@ PROBED = [("spread", "spread"), ("effective_rank", "eff. rank"), ("saturation", 
           ("value_alignment", "value align."),
           ("task_r2", "task R^2")]
 MIN_SEEDS = 3  # fewer seeds a side make no interval worth the name: said, not judged
+# The curves' panels, each with DrQ-v2 alone and the default beside its readings; a reading named in none of them
+# is drawn in a last panel of its own, so nothing the grid ran is left out.
+PANELS = {"the controls": ["coef0", "margin_only"],
+          "which latent, how strongly, when": ["latent_head", "latent_encoder", "latent_pretanh", "coef05", "coef01",
+                                               "step_before"],
+          "the target": ["mean_margin", "consecutive", "T1", "T3", "mu_c02", "huber"],
+          "f_theta and the latent model": ["eps_nll", "eps_fixed", "probabilistic"]}
+COLOURS = ["C0", "C1", "C2", "C4", "C5", "C6", "C8", "C9", "C7", "0.6"]  # a panel's readings; C3 is the default's
 
 
 def reading_of(path, task):
@@ -212,11 +225,68 @@ def follow_up(cells, finals, intervals, scale, cell, backbone, default):
     return "yes: " + "; ".join(picked) if picked else "no"
 
 
+def curves(kept, out):
+    """Draws the kept runs' mean evaluation return (each seed faintly) a row per task and budget, a panel per group of
+    PANELS; returns {(task, budget, panel title): [line labels]}."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from srl.analysis.plot import mean_curve, scheduled_curve
+    from srl.analysis.runs import find_runs
+
+    by_cell = {}
+    for run in find_runs(kept):
+        cell = by_cell.setdefault((run.task, run.num_train_frames), {})
+        cell.setdefault(reading_of(run.path, run.task), []).append(run)
+    named = {r for readings in PANELS.values() for r in readings} | {BACKBONE, DEFAULT}
+    rest = sorted({r for readings in by_cell.values() for r in readings} - named)
+    panels = {**PANELS, **({"other readings": rest} if rest else {})}
+    across = 2  # panels a row; a task's panels share its rows
+    down = -(-len(panels) // across)
+    fig, axes = plt.subplots(down * len(by_cell), across, figsize=(5.6 * across, 3.6 * down * len(by_cell)),
+                             squeeze=False)
+    drawn = {}
+    for t, ((task, budget), readings) in enumerate(sorted(by_cell.items())):
+        block = list(axes[t * down:(t + 1) * down].flat)
+        for ax, (title, names) in zip(block, panels.items()):
+            labels = drawn.setdefault((task, budget, title), [])
+            for k, reading in enumerate([BACKBONE, DEFAULT, *names]):
+                if reading not in readings:
+                    continue
+                frames, mean, _, count = mean_curve(readings[reading], "episode_reward")
+                color, width = {BACKBONE: ("0.2", 2.2), DEFAULT: ("C3", 2.2)}.get(reading, (COLOURS[k - 2], 1.3))
+                ax.plot(frames, mean, color=color, linewidth=width, label=f"{reading} ({count})")
+                for run in readings[reading]:
+                    ax.plot(*zip(*sorted(scheduled_curve(run, "episode_reward").items())), color=color, alpha=0.2,
+                            linewidth=0.7)
+                labels.append(reading)
+            ax.set_title(f"{task}, {budget // 1000}k: {title}", fontsize="medium")
+            ax.set_xlabel("frames")
+            ax.set_ylabel("evaluation return")
+            ax.legend(fontsize="small")
+        for ax in block[len(panels):]:
+            ax.axis("off")
+    fig.tight_layout()
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return drawn
+
+
 def main():
     parser, rows, tables = command_line(__doc__.splitlines()[0])
     rows.add_argument("--task", action="append", help="only this task, e.g. dmc/cartpole_swingup (repeatable)")
     tables.add_argument("--probe", nargs="+", default=(), help="probe.json files that srl probe wrote")
+    drawing = parser.commands.add_parser("curves")
+    drawing.add_argument("kept", help="the runs kept by rows --keep")
+    drawing.add_argument("out", help="the image to write")
     args = parser.parse_args()
+    if args.command == "curves":
+        for (task, budget, title), labels in curves(Path(args.kept), args.out).items():
+            print(f"{task}, {budget // 1000}k, {title}: {', '.join(labels) or 'nothing'}")
+        return
     if args.command == "rows":
         written = write_rows(Path(args.runs_dir), args.out, set(args.seed or ()), args.keep, set(args.task or ()))
         print(f"{len(written)} rows to {args.out}")

@@ -169,3 +169,19 @@ def test_srls_own_log_at_the_end_of_training_by_hand(tmp_path):
     assert line_of(log, "| default |").endswith(f"| {2 * 18.5:.3g} | 18.5 | 0.5 |")  # targets 18.5, 37, 55.5
     assert line_of(log, "| latent_head |").endswith("| 3 | 2 | - |")
     assert line_of(log, "| drqv2 |").endswith("| - | - | - |")
+
+
+def test_curves_draw_every_reading_beside_the_backbone_and_the_default(tmp_path):
+    runs = tmp_path / "kept"
+    for seed in (1, 2):
+        for reading, agent in (("drqv2", "drqv2"), ("default", "srl"), ("T1", "srl"), ("coef0", "srl"),
+                               ("my_reading", "srl")):
+            fake_run(runs, reading, agent, seed, [100.0 * seed, 200.0 * seed])
+    out = tmp_path / "curves.png"
+    printed = script("curves", runs, out).splitlines()
+    assert out.stat().st_size > 10_000 and out.read_bytes()[:4] == b"\x89PNG"
+    panels = dict(line.split(": ", 1) for line in printed)
+    assert panels[f"{TASK}, 20k, the controls"] == "drqv2, default, coef0"
+    assert panels[f"{TASK}, 20k, the target"] == "drqv2, default, T1"
+    assert panels[f"{TASK}, 20k, other readings"] == "drqv2, default, my_reading"  # a reading no panel names
+    assert panels[f"{TASK}, 20k, f_theta and the latent model"] == "drqv2, default"

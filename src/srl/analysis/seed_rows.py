@@ -62,4 +62,5 @@ def command_line(description):
     table = sub.add_parser("table")
     table.add_argument("csv", nargs="+")
     table.add_argument("--reps", type=int, default=2000)
+    parser.commands = sub  # for a script's commands of its own
     return parser, rows, table
