@@ -168,6 +168,7 @@ def table(paths, probe_paths=(), reps=2000, seed=0):
                         f"{figures[metric]:.1f}" if metric == "effective_rank" else f"{figures[metric]:.2f}"
                         for metric, _ in PROBED]
             lines.append("| " + " | ".join(row) + " |")
+    lines += associations(cells, groups, probed) if probed else []
     lines += ["", "Each reading against DrQ-v2 alone and against SRL's default: the difference of mean final returns "
               "with its 95% bootstrap interval (separated only where it excludes 0, with at least "
               f"{MIN_SEEDS} seeds a side), and the follow-up rule: the reading's mean inside DrQ-v2's interval or "
@@ -209,6 +210,29 @@ def logged_table(cells, groups):
             "that logged it, then over seeds): its target, the latent distance it acts on, and the share of the "
             "critic trunk's tanh units saturated.", "", "| " + " | ".join(head) + " |", "|---" * len(head) + "|",
             *("| " + " | ".join(row) + " |" for row in rows)]
+
+
+def associations(cells, groups, probed):
+    """Per task and budget, the Spearman correlation over its rows (readings) of the mean final return with each
+    probe figure's mean: which property of the latent goes with the readings that learn, a description of these
+    runs, not a cause."""
+    from scipy.stats import spearmanr
+
+    lines = []
+    for task, frames in groups:
+        here = in_order(cells, task, frames)
+        means = [np.mean([v[0] for v in cells[cell].values()]) for cell in here]
+        figures = [probe_cell(probed, cell, cells[cell]) for cell in here]
+        said = []
+        for metric, name in PROBED:
+            pairs = [(m, f[metric]) for m, f in zip(means, figures) if np.isfinite(f.get(metric, np.nan))]
+            if len(pairs) >= 5 and len({x for _, x in pairs}) > 1:
+                rho = spearmanr(*zip(*pairs)).statistic
+                said.append(f"{name} {rho:+.2f} ({len(pairs)})")
+        if said:
+            lines.append(f"\nOver the rows of `{task}` at {frames // 1000}k, the Spearman correlation of the mean "
+                         "final return with each probe figure (rows probed): " + ", ".join(said) + ".")
+    return lines
 
 
 def follow_up(cells, finals, intervals, scale, cell, backbone, default):

@@ -185,3 +185,25 @@ def test_curves_draw_every_reading_beside_the_backbone_and_the_default(tmp_path)
     assert panels[f"{TASK}, 20k, the target"] == "drqv2, default, T1"
     assert panels[f"{TASK}, 20k, other readings"] == "drqv2, default, my_reading"  # a reading no panel names
     assert panels[f"{TASK}, 20k, f_theta and the latent model"] == "drqv2, default"
+
+
+def test_the_correlation_of_returns_with_the_probe_over_readings_by_hand(tmp_path):
+    """Spearman over the rows: returns 100..500 against saturations ranked 5 4 3 1 2 give 1 - 6 * 38 / 120 = -0.9;
+    a figure equal in every row (spread here) says nothing and is left out, as is a task with under 5 rows."""
+    runs, probes = tmp_path / "g", []
+    readings = {"drqv2": 0.5, "default": 0.4, "T1": 0.3, "T3": 0.1, "coef01": 0.2}
+    for k, (reading, saturation) in enumerate(readings.items()):
+        agent = "drqv2" if reading == "drqv2" else "srl"
+        fake_run(runs, reading, agent, 1, [100.0 * (k + 1)])
+        probes.append({"run": f"runs/srl_readings/{reading}/dmc/cartpole_swingup/{agent}/seed1", "method": agent,
+                       "task": TASK, "seed": 1, "frame": 10000, "encoder": {},
+                       "latent": {"spread": 1.0, "effective_rank": 3.0 + k, "saturation": saturation,
+                                  "value_alignment": None, "task_r2": None}})
+    fake_run(runs / "other", "drqv2", "drqv2", 1, [5.0], frames_per_eval=7000)  # another budget: one row, no line
+    (tmp_path / "probe.json").write_text(json.dumps(probes))
+    out = tmp_path / "rows.csv"
+    script("rows", runs, out)
+    text = script("table", out, "--reps", "200", "--probe", tmp_path / "probe.json")
+    said = [line for line in text.splitlines() if "Spearman" in line]
+    assert len(said) == 1 and "at 10k" in said[0]
+    assert said[0].endswith("(rows probed): eff. rank +1.00 (5), saturation -0.90 (5).")
