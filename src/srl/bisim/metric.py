@@ -71,7 +71,8 @@ def weak_bisim_target(z, actions, perm, latent_model, noise, gamma, mu_c, steps=
     * ``consecutive`` (alternative B): eps_0 + sum_{k=1}^{T} gamma^k W_k;
     * ``mean_margin`` (alternative C): as ``unrolled`` with eps_k = mu_c for k >= 1;
     * ``margin_only`` (a control, not a reading): sum_{k<T} gamma^k eps_k, no transition term, so the loss only
-      spreads every pair towards the same margin (docs/decisions.md#d19).
+      pulls every pair towards one distance, about mu_c (1 + gamma + ...): apart or together, whichever side of it
+      the latent starts (docs/decisions.md#d19; on the quickstart's trunk, together).
 
     ``elementwise`` (for DBC's element-wise distance) uses W2 per dimension, :func:`w2_per_dimension`, and
     returns a (B, D) target whose margins are shared by every dimension (as DBC broadcasts its reward term).

@@ -2,8 +2,9 @@ description: >-
   Does some reading of SRL keep it from slowing its backbone? The screen is the quickstart setting (cartpole
   swing-up from states, hidden 256, the exploration std decaying over 25k frames, 60k frames), seeds 1-3, one
   switch changed at a time from SRL's default, beside DrQ-v2 alone and two controls: srl.coef=0 (SRL's networks
-  built and idle: the cost without the effect) and srl.target=margin_only (no transition term: a pure spreading
-  force): --only task=quickstart --only seed=1 (19 runs, about 70 min on 2 cores), then seeds 2 and 3. The
+  built and idle: the cost without the effect) and srl.target=margin_only (no transition term: the margins
+  alone, every pair pulled to one distance): --only task=quickstart --only seed=1 (19 runs, about 70 min on
+  2 cores), then seeds 2 and 3. The
   follow-up takes the readings the screen picks, with drqv2 and default beside them: seeds 4-5 of the quickstart,
   and the sparse tasks from states at 100k frames (--only task=cup_catch,swingup_sparse --only seed=1,2,3
   --only reading=drqv2,default,...). Each slice's rows, probes and table: benchmarks/readings_tables.py (its
