@@ -46,8 +46,7 @@ FIELDS = ["task", "reading", "agent", "seed", "final_return", "best_return", "fr
           "updates", "ms_per_update", *(column for column, _ in LOGGED)]
 BACKBONE, DEFAULT = "drqv2", "default"  # the grid's labels of DrQ-v2 alone and of SRL at its defaults
 PROBED = [("spread", "spread"), ("effective_rank", "eff. rank"), ("saturation", "saturation"),
-          ("value_alignment", "value align."),
-          ("task_r2", "task R^2")]
+          ("value_alignment", "value align."), ("task_r2", "task R^2")]
 MIN_SEEDS = 3  # fewer seeds a side make no interval worth the name: said, not judged
 # The curves' panels, each with DrQ-v2 alone and the default beside its readings; a reading named in none of them
 # is drawn in a last panel of its own, so nothing the grid ran is left out.
@@ -257,7 +256,7 @@ def curves(kept, out):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from srl.analysis.plot import mean_curve, scheduled_curve
+    from srl.analysis.plot import draw_mean
     from srl.analysis.runs import find_runs
 
     by_cell = {}
@@ -279,12 +278,9 @@ def curves(kept, out):
             for k, reading in enumerate([BACKBONE, DEFAULT, *names]):
                 if reading not in readings:
                     continue
-                frames, mean, _, count = mean_curve(readings[reading], "episode_reward")
-                color, width = {BACKBONE: ("0.2", 2.2), DEFAULT: ("C3", 2.2)}.get(reading, (COLOURS[k - 2], 1.3))
-                ax.plot(frames, mean, color=color, linewidth=width, label=f"{reading} ({count})")
-                for run in readings[reading]:
-                    ax.plot(*zip(*sorted(scheduled_curve(run, "episode_reward").items())), color=color, alpha=0.2,
-                            linewidth=0.7)
+                color, width = {BACKBONE: ("0.2", 2.2), DEFAULT: ("C3", 2.2)}.get(
+                    reading, (COLOURS[(k - 2) % len(COLOURS)], 1.3))
+                draw_mean(ax, readings[reading], "episode_reward", reading, color, seeds=True, linewidth=width)
                 labels.append(reading)
             ax.set_title(f"{task}, {budget // 1000}k: {title}", fontsize="medium")
             ax.set_xlabel("frames")

@@ -110,6 +110,22 @@ def line_styles(panels, split=None):
             for panel, lines in named.items()}
 
 
+def draw_mean(ax, runs, column, label, color, seeds=False, linewidth=None):
+    """One line: the mean of ``column`` over ``runs`` at the points they share, with each seed's curve faintly
+    (``seeds``) or one standard deviation shaded; nothing where no run has that column."""
+    curve = mean_curve(runs, column)
+    if curve is None:
+        return
+    frames, mean, std, count = curve
+    ax.plot(frames, mean, color=color, linewidth=linewidth, label=f"{label} ({count} seed{'s' * (count > 1)})")
+    if seeds:
+        for run in runs:
+            points = sorted(scheduled_curve(run, column).items())
+            ax.plot(*zip(*points), color=color, alpha=0.25, linewidth=0.8)
+    else:
+        ax.fill_between(frames, mean - std, mean + std, color=color, alpha=0.2)
+
+
 def plot(runs, path, metric="reward", reference=True, columns=4, split=None, seeds=False):
     """Writes the figure to ``path`` and returns its panels' titles, in order: a panel per task, or with ``split``
     (a config key such as ``noise_dims``) per task and value of that key, as Figure 12 lays out its distractor
@@ -138,18 +154,9 @@ def plot(runs, path, metric="reward", reference=True, columns=4, split=None, see
         for method in here:
             group = [run for run in members if run.method == method]
             column = "episode_reward" if metric == "reward" else group[0].success_column()
-            curve = mean_curve(group, column) if column else None
-            if curve is None:
-                continue
-            frames, mean, std, count = curve
             label, color = styles[(task, value)][method]
-            ax.plot(frames, mean, color=color, label=f"{label} ({count} seed{'s' * (count > 1)})")
-            if seeds:
-                for run in group:
-                    points = sorted(scheduled_curve(run, column).items())
-                    ax.plot(*zip(*points), color=color, alpha=0.25, linewidth=0.8)
-            else:
-                ax.fill_between(frames, mean - std, mean + std, color=color, alpha=0.2)
+            if column:
+                draw_mean(ax, group, column, label, color, seeds)
         if ax.lines:
             drawn.append(title)
         ax.set_title(title, fontsize="medium")
