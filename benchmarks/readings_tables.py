@@ -21,7 +21,8 @@ milliseconds per update, and, given ``--probe``, the mean over the row's seeds o
 (spread, effective rank, saturation, value alignment, task R^2: ``docs/probes.md``). Then each reading against
 the backbone alone and against SRL's default: the difference of mean final returns with its 95% bootstrap interval, and
 whether the issue's follow-up rule picks it: its mean inside DrQ-v2's interval or above it (a reading that does
-not slow the backbone), or above the default's mean by more than its own spread (the sample std over seeds).
+not slow the backbone), or above the default's mean by more than its own spread (the sample std over seeds); the
+two controls are never picked, the rule's verdict on them is said beside.
 Last, SRL's own log per row, mean over seeds.
 
 ``curves``: the kept runs' mean evaluation return over seeds (each seed faintly), a row of panels per task and budget,
@@ -45,6 +46,9 @@ LOG_TAIL = 0.1  # the last tenth of the rounds that logged a column: the loss as
 FIELDS = ["task", "reading", "agent", "seed", "final_return", "best_return", "frames", "num_train_frames",
           "updates", "ms_per_update", *(column for column, _ in LOGGED)]
 BACKBONE, DEFAULT = "drqv2", "default"  # the grid's labels of DrQ-v2 alone and of SRL at its defaults
+# The controls say what the objective does; they are no readings of SRL, so the follow-up never takes them
+# (coef0 sends no gradient: on another task it is DrQ-v2 with other random streams, the backbone's own noise).
+CONTROLS = ("coef0", "margin_only")
 PROBED = [("spread", "spread"), ("effective_rank", "eff. rank"), ("saturation", "saturation"),
           ("value_alignment", "value align."), ("task_r2", "task R^2")]
 MIN_SEEDS = 3  # fewer seeds a side make no interval worth the name: said, not judged
@@ -245,7 +249,8 @@ def follow_up(cells, finals, intervals, scale, cell, backbone, default):
         picked.append("inside DrQ-v2's interval or above")
     if default in cells and cell != default and mean - np.mean(finals[default]) > np.std(finals[cell], ddof=1):
         picked.append("above the default by more than its spread")
-    return "yes: " + "; ".join(picked) if picked else "no"
+    verdict = "yes: " + "; ".join(picked) if picked else "no"
+    return f"a control, not followed up (the rule alone: {verdict})" if cell[2] in CONTROLS else verdict
 
 
 def curves(kept, out):

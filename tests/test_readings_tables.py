@@ -63,6 +63,7 @@ def test_rows_table_and_follow_up_rule_by_hand(tmp_path):
         "coef01": ("srl", {1: 640.0, 2: 660.0, 3: 680.0}),  # 60 above the default, sample std 20: picked
         "eps_nll": ("srl", {1: 598.0, 2: 616.0, 3: 634.0}),  # 16 above, sample std 18 (population 14.7): not
         "margin_only": ("srl", {1: 100.0, 2: 110.0, 3: 120.0, 4: 500.0, 5: 10.0}),  # five: the IQM is not the mean
+        "coef0": ("srl", {1: 840.0, 2: 850.0, 3: 860.0}),  # a control: the rule would pick it, the follow-up does not
     }
     for reading, (agent, finals) in readings.items():
         for seed, final in finals.items():
@@ -76,7 +77,7 @@ def test_rows_table_and_follow_up_rule_by_hand(tmp_path):
     script("rows", runs, out)
     with open(out, newline="") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 3 * 6 + 5 + 1
+    assert len(rows) == 3 * 7 + 5 + 1
     row = next(r for r in rows if r["reading"] == "margin_only" and r["seed"] == "2")
     assert (float(row["final_return"]), float(row["best_return"]), row["frames"]) == (110.0, 990.0, "20000")
     assert float(row["ms_per_update"]) == pytest.approx(1000 * (1.5 + 2.5) / 800)  # 5 ms
@@ -109,7 +110,9 @@ def test_rows_table_and_follow_up_rule_by_hand(tmp_path):
     compared = {x.split(" | ")[2]: x for x in lines if x.startswith("| `dmc") and "], " in x}
     assert "drqv2" not in compared  # the backbone is not compared with itself
     assert f"{168 - 850:+.0f} [" in compared["margin_only"] and "behind" in compared["margin_only"]
-    assert compared["margin_only"].endswith("| no |")
+    assert compared["margin_only"].endswith("| a control, not followed up (the rule alone: no) |")
+    assert compared["coef0"].endswith("| a control, not followed up (the rule alone: yes: inside DrQ-v2's interval or "
+                                      "above; above the default by more than its spread) |")
     assert "inside DrQ-v2's interval" in compared["coef05"] and "above the default by" in compared["coef05"]
     assert "not separated" in compared["coef05"].split("|")[4] and "ahead" in compared["coef05"].split("|")[5]
     assert compared["T1"].endswith("| yes: inside DrQ-v2's interval or above; above the default by more than its "
