@@ -7,6 +7,8 @@
     python benchmarks/readings_tables.py table benchmarks/results/srl_readings_*.csv \
         --probe benchmarks/results/srl_readings_probe_*/probe.json
     python benchmarks/readings_tables.py curves benchmarks/results/srl_readings_runs docs/figures/srl_readings.png
+    python benchmarks/readings_tables.py table benchmarks/results/srl_readings_*.csv \
+        --reading drqv2,default,coef01,latent_head,latent_encoder      # the follow-up: its readings, every seed
 
 ``rows``: a CSV row per run of a readings grid (its reading: the folder above its task folders, as the grid names
 it; task, seed, final and best evaluation return, the frames it reached, and its time per update: the seconds its
@@ -23,7 +25,8 @@ the backbone alone and against SRL's default: the difference of mean final retur
 whether the issue's follow-up rule picks it: its mean inside DrQ-v2's interval or above it (a reading that does
 not slow the backbone), or above the default's mean by more than its own spread (the sample std over seeds); the
 two controls are never picked, the rule's verdict on them is said beside.
-Last, SRL's own log per row, mean over seeds.
+Last, SRL's own log per row, mean over seeds. ``--reading a,b`` keeps those readings only: the follow-up's table,
+its readings at every seed they ran, without the screen's others.
 
 ``curves``: the kept runs' mean evaluation return over seeds (each seed faintly), a row of panels per task and budget,
 a panel per group of readings (the controls; which latent, how strongly, when; the target; f_theta and the model),
@@ -136,8 +139,14 @@ def in_order(cells, task, frames):
     return sorted(here, key=lambda c: (c[2] != BACKBONE, c[2] != DEFAULT, c[2]))
 
 
-def table(paths, probe_paths=(), reps=2000, seed=0):
+def table(paths, probe_paths=(), reps=2000, seed=0, readings=None):
     cells = read_rows(paths)
+    if readings:  # the follow-up's table: its readings at all their seeds, the screen's others left out
+        unknown = set(readings) - {cell[2] for cell in cells}
+        if unknown:
+            raise SystemExit(f"readings_tables: no rows of {', '.join(sorted(unknown))} in these files; name "
+                             "readings the grid ran (its reading axis), or leave --reading out")
+        cells = {cell: seeds for cell, seeds in cells.items() if cell[2] in readings}
     probed = probe_figures(probe_paths) if probe_paths else {}
     scale = {cell: SCORES[cell[0].partition("/")[0]][1] for cell in cells}
     finals = {cell: [v[0] for _, v in sorted(seeds.items())] for cell, seeds in cells.items()}  # in seed order
@@ -304,6 +313,7 @@ def main():
     parser, rows, tables = command_line(__doc__.splitlines()[0])
     rows.add_argument("--task", action="append", help="only this task, e.g. dmc/cartpole_swingup (repeatable)")
     tables.add_argument("--probe", nargs="+", default=(), help="probe.json files that srl probe wrote")
+    tables.add_argument("--reading", action="append", help="only these readings, comma-separated (repeatable)")
     drawing = parser.commands.add_parser("curves")
     drawing.add_argument("kept", help="the runs kept by rows --keep")
     drawing.add_argument("out", help="the image to write")
@@ -316,7 +326,9 @@ def main():
         written = write_rows(Path(args.runs_dir), args.out, set(args.seed or ()), args.keep, set(args.task or ()))
         print(f"{len(written)} rows to {args.out}")
     else:
-        print(table([Path(p) for p in args.csv], [Path(p) for p in args.probe], args.reps), end="")
+        readings = {r for given in args.reading or () for r in given.split(",") if r}
+        print(table([Path(p) for p in args.csv], [Path(p) for p in args.probe], args.reps, readings=readings),
+              end="")
 
 
 if __name__ == "__main__":

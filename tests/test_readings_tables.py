@@ -146,6 +146,25 @@ def test_too_few_seeds_untimed_rounds_and_a_seed_twice(tmp_path):
     assert twice.returncode != 0 and "appears twice" in twice.stderr
 
 
+def test_the_follow_ups_table_keeps_its_readings_at_every_seed(tmp_path):
+    runs = tmp_path / "srl_readings"
+    for seed in (1, 2, 3, 4, 5):
+        fake_run(runs, "drqv2", "drqv2", seed, [800.0 + seed])
+        fake_run(runs, "default", "srl", seed, [400.0 + seed])
+        fake_run(runs, "coef01", "srl", seed, [790.0 + seed])
+        if seed <= 3:  # a reading the screen ran and the follow-up did not take
+            fake_run(runs, "T3", "srl", seed, [300.0])
+    out = tmp_path / "rows.csv"
+    script("rows", runs, out)
+    text = script("table", out, "--reps", "200", "--reading", "drqv2,default", "--reading", "coef01")
+    assert "T3" not in text
+    assert "801 802 803 804 805" in line_of(text, "| drqv2 | 5 |")
+    assert "[" in line_of(text, "| coef01 |", "], ") and "| T3 |" in script("table", out, "--reps", "200")
+    wrong = subprocess.run([sys.executable, str(SCRIPT), "table", str(out), "--reading", "coef1"],
+                           capture_output=True, text=True, cwd=ROOT)
+    assert wrong.returncode != 0 and "no rows of coef1" in wrong.stderr and "Traceback" not in wrong.stderr
+
+
 def test_srls_own_log_at_the_end_of_training_by_hand(tmp_path):
     """The target, latent distance and saturation columns: the mean of the last tenth of the rounds that logged
     each (rounds before the first update log nothing), then over seeds; "-" where no seed logged a column."""
