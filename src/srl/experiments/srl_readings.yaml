@@ -6,7 +6,8 @@ description: >-
   alone, every pair pulled to one distance): --only task=quickstart --only seed=1 (19 runs, about 70 min on
   2 cores), then seeds 2 and 3. The
   follow-up takes the readings the screen picks, with drqv2 and default beside them: seeds 4-5 of the quickstart,
-  and the sparse tasks from states at 100k frames (--only task=cup_catch,swingup_sparse --only seed=1,2,3
+  and the sparse tasks from states at 100k frames (checkpoint_every_frames=20000, so a run cut off resumes;
+  --only task=cup_catch,swingup_sparse --only seed=1,2,3
   --only reading=drqv2,default,...). Each slice's rows, probes and table: benchmarks/readings_tables.py (its
   docstring has the commands); the page is docs/experiments/srl-readings.md.
 axes:
