@@ -24,7 +24,8 @@ milliseconds per update, and, given ``--probe``, the mean over the row's seeds o
 the backbone alone and against SRL's default: the difference of mean final returns with its 95% bootstrap interval, and
 whether the issue's follow-up rule picks it: its mean inside DrQ-v2's interval or above it (a reading that does
 not slow the backbone), or above the default's mean by more than its own spread (the sample std over seeds); the
-two controls are never picked, the rule's verdict on them is said beside.
+two controls are never picked, the rule's verdict on them is said beside. Then the rule for SRL's default: the
+readings whose mean interval lies wholly above the default's on every task and budget both ran (none, or their names).
 Last, SRL's own log per row, mean over seeds. ``--reading a,b`` keeps those readings only: the follow-up's table,
 its readings at every seed they ran, without the screen's others.
 
@@ -204,7 +205,46 @@ def table(paths, probe_paths=(), reps=2000, seed=0, readings=None):
                 row.append(f"{diff:+.0f} [{low:+.0f}, {high:+.0f}], {verdict}")
             row.append(follow_up(cells, finals, intervals, scale, cell, backbone, default))
             lines.append("| " + " | ".join(row) + " |")
+    lines += default_rule(cells, intervals, scale, groups)
     return "\n".join(lines + logged_table(cells, groups)) + "\n"
+
+
+def default_rule(cells, intervals, scale, groups):
+    """The issue's rule for SRL's default: a reading takes its place only if it beats the default on every task and
+    budget it ran beside it, its mean's interval wholly above the default's (intervals that do not overlap, a
+    stricter test than a difference interval excluding 0), with at least MIN_SEEDS seeds a side on each."""
+    def above(cell, default):
+        s = scale[cell]
+        return f"{s * intervals[cell][0, 2]:.0f} > {s * intervals[default][1, 2]:.0f}"
+
+    verdicts, winners = [], []
+    for name in sorted({cell[2] for cell in cells} - {BACKBONE, DEFAULT} - set(CONTROLS)):
+        beats, not_yet = [], []
+        for task, frames in groups:
+            cell, default = (task, frames, name), (task, frames, DEFAULT)
+            if cell not in cells or default not in cells:
+                continue
+            where = f"`{task}` {frames // 1000}k"
+            if min(len(cells[cell]), len(cells[default])) < MIN_SEEDS:
+                not_yet.append(f"{where} (too few seeds)")
+            elif intervals[cell][0, 2] > intervals[default][1, 2]:
+                beats.append(f"{where} ({above(cell, default)})")
+            else:
+                not_yet.append(f"{where} ({above(cell, default).replace('>', '<=')})")
+        if beats or not_yet:
+            verdicts.append(f"`{name}`: " + "; ".join(
+                ([f"above on {', '.join(beats)}"] if beats else []) + ([f"not on {', '.join(not_yet)}"] if not_yet
+                                                                       else [])))
+            if beats and not not_yet:
+                winners.append(f"`{name}`")
+    if not verdicts:
+        return []
+    return ["", "The rule for SRL's default: a reading replaces it only if, on every task and budget both ran, the "
+            "lower end of the reading's mean interval is above the upper end of the default's (intervals that do "
+            f"not overlap, at least {MIN_SEEDS} seeds a side). " + (f"Passed by {', '.join(winners)}." if winners
+                                                                     else "No reading passes it.")
+            + " Per reading, the low end of its interval against the high end of the default's: "
+            + "; ".join(verdicts) + "."]
 
 
 def logged_table(cells, groups):

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -229,3 +230,36 @@ def test_the_correlation_of_returns_with_the_probe_over_readings_by_hand(tmp_pat
     said = [line for line in text.splitlines() if "Spearman" in line]
     assert len(said) == 1 and "at 10k" in said[0]
     assert said[0].endswith("(rows probed): eff. rank +1.00 (5), saturation -0.90 (5).")
+
+
+def test_the_rule_for_srls_default_asks_for_intervals_apart_on_every_task(tmp_path):
+    """Item 6: a reading replaces the default only where its mean's interval lies wholly above the default's on every
+    task and budget both ran; a 3-seed percentile bootstrap of the mean spans about the lowest to the highest seed,
+    so these seeds put the intervals apart or not by construction."""
+    finals = {  # (task, reading): final return by seed
+        ("dmc/cartpole_swingup", "default"): (500, 600, 700), ("dmc/cup_catch", "default"): (100, 110, 120),
+        ("dmc/cartpole_swingup", "latent_head"): (900, 910, 920), ("dmc/cup_catch", "latent_head"): (300, 310, 320),
+        ("dmc/cartpole_swingup", "coef01"): (900, 910, 920), ("dmc/cup_catch", "coef01"): (110, 115, 120),
+        ("dmc/cartpole_swingup", "T1"): (900, 910, 920),  # beside the default on one task only: judged there
+        ("dmc/cartpole_swingup", "coef0"): (900, 910, 920), ("dmc/cup_catch", "coef0"): (300, 310, 320),
+        ("dmc/cartpole_swingup", "eps_nll"): (900, 910), ("dmc/cup_catch", "eps_nll"): (300, 310, 320),
+    }
+    out = tmp_path / "rows.csv"
+    with open(out, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["task", "reading", "agent", "seed", "final_return", "best_return", "frames",
+                         "num_train_frames", "updates", "ms_per_update"])
+        for (task, reading), values in finals.items():
+            for seed, final in enumerate(values, 1):
+                writer.writerow([task, reading, "srl", seed, final, final, 100000, 100000, 1000, 20.0])
+    text = script("table", out, "--reps", "500")
+    rule = line_of(text, "The rule for SRL's default")
+    assert "Passed by `T1`, `latent_head`." in rule  # coef0 passes too, but a control is no reading of SRL
+    verdicts = dict(re.findall(r"`(\w+)`: (.*?)(?=; `\w+`: |\.$)", rule.split("the default's: ")[1]))
+    assert set(verdicts) == {"T1", "coef01", "eps_nll", "latent_head"}
+    assert re.fullmatch(r"above on `dmc/cartpole_swingup` 100k \(9\d\d > [67]\d\d\); "
+                        r"not on `dmc/cup_catch` 100k \(11\d <= 1[12]\d\)", verdicts["coef01"])
+    assert "not on `dmc/cartpole_swingup` 100k (too few seeds)" in verdicts["eps_nll"]
+    only_one = subprocess.run([sys.executable, str(SCRIPT), "table", str(out), "--reps", "500", "--reading",
+                               "default,coef01"], capture_output=True, text=True, cwd=ROOT)
+    assert "No reading passes it." in only_one.stdout
