@@ -303,8 +303,8 @@ def follow_up(cells, finals, intervals, scale, cell, backbone, default):
 
 
 def curves(kept, out):
-    """Draws the kept runs' mean evaluation return (each seed faintly) a row per task and budget, a panel per group of
-    PANELS; returns {(task, budget, panel title): [line labels]}."""
+    """Draws the kept runs' mean evaluation return (each seed faintly), a block of rows per task and budget, a panel per
+    group of PANELS that ran there; returns {(task, budget, panel title): [line labels]}."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -320,14 +320,20 @@ def curves(kept, out):
     named = {r for readings in PANELS.values() for r in readings} | {BACKBONE, DEFAULT}
     rest = sorted({r for readings in by_cell.values() for r in readings} - named)
     panels = {**PANELS, **({"other readings": rest} if rest else {})}
+    # A task's panels: those where one of its readings ran (a follow-up task ran a few), or the first alone where
+    # none did, so a panel of the backbone and the default only is drawn once, not once a group.
+    shown = {cell: [(title, names) for title, names in panels.items() if set(names) & set(readings)]
+             or list(panels.items())[:1] for cell, readings in by_cell.items()}
     across = 2  # panels a row; a task's panels share its rows
-    down = -(-len(panels) // across)
-    fig, axes = plt.subplots(down * len(by_cell), across, figsize=(5.6 * across, 3.6 * down * len(by_cell)),
+    down = {cell: -(-len(here) // across) for cell, here in shown.items()}
+    fig, axes = plt.subplots(sum(down.values()), across, figsize=(5.6 * across, 3.6 * sum(down.values())),
                              squeeze=False)
-    drawn = {}
-    for t, ((task, budget), readings) in enumerate(sorted(by_cell.items())):
-        block = list(axes[t * down:(t + 1) * down].flat)
-        for ax, (title, names) in zip(block, panels.items()):
+    drawn, first_row = {}, 0
+    for (task, budget), readings in sorted(by_cell.items()):
+        here = shown[(task, budget)]
+        block = list(axes[first_row:first_row + down[(task, budget)]].flat)
+        first_row += down[(task, budget)]
+        for ax, (title, names) in zip(block, here):
             labels = drawn.setdefault((task, budget, title), [])
             for k, reading in enumerate([BACKBONE, DEFAULT, *names]):
                 if reading not in readings:
@@ -340,7 +346,7 @@ def curves(kept, out):
             ax.set_xlabel("frames")
             ax.set_ylabel("evaluation return")
             ax.legend(fontsize="small")
-        for ax in block[len(panels):]:
+        for ax in block[len(here):]:
             ax.axis("off")
     fig.tight_layout()
     Path(out).parent.mkdir(parents=True, exist_ok=True)

@@ -207,7 +207,11 @@ def test_curves_draw_every_reading_beside_the_backbone_and_the_default(tmp_path)
     assert panels[f"{TASK}, 20k, the controls"] == "drqv2, default, coef0"
     assert panels[f"{TASK}, 20k, the target"] == "drqv2, default, T1"
     assert panels[f"{TASK}, 20k, other readings"] == "drqv2, default, my_reading"  # a reading no panel names
-    assert panels[f"{TASK}, 20k, f_theta and the latent model"] == "drqv2, default"
+    assert f"{TASK}, 20k, f_theta and the latent model" not in panels  # none of its readings ran: no panel
+    alone = tmp_path / "alone"  # a task where only the backbone and the default ran: one panel, not one a group
+    for reading, agent in (("drqv2", "drqv2"), ("default", "srl")):
+        fake_run(alone, reading, agent, 1, [100.0, 200.0])
+    assert script("curves", alone, tmp_path / "alone.png").splitlines() == [f"{TASK}, 20k, the controls: drqv2, default"]
 
 
 def test_the_correlation_of_returns_with_the_probe_over_readings_by_hand(tmp_path):
