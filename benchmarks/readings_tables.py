@@ -213,10 +213,6 @@ def default_rule(cells, intervals, scale, groups):
     """The issue's rule for SRL's default: a reading takes its place only if it beats the default on every task and
     budget it ran beside it, its mean's interval wholly above the default's (intervals that do not overlap, a
     stricter test than a difference interval excluding 0), with at least MIN_SEEDS seeds a side on each."""
-    def above(cell, default):
-        s = scale[cell]
-        return f"{s * intervals[cell][0, 2]:.0f} > {s * intervals[default][1, 2]:.0f}"
-
     verdicts, winners = [], []
     for name in sorted({cell[2] for cell in cells} - {BACKBONE, DEFAULT} - set(CONTROLS)):
         beats, not_yet = [], []
@@ -227,16 +223,13 @@ def default_rule(cells, intervals, scale, groups):
             where = f"`{task}` {frames // 1000}k"
             if min(len(cells[cell]), len(cells[default])) < MIN_SEEDS:
                 not_yet.append(f"{where} (too few seeds)")
-            elif intervals[cell][0, 2] > intervals[default][1, 2]:
-                beats.append(f"{where} ({above(cell, default)})")
-            else:
-                not_yet.append(f"{where} ({above(cell, default).replace('>', '<=')})")
-        if beats or not_yet:
-            verdicts.append(f"`{name}`: " + "; ".join(
-                ([f"above on {', '.join(beats)}"] if beats else []) + ([f"not on {', '.join(not_yet)}"] if not_yet
-                                                                       else [])))
-            if beats and not not_yet:
-                winners.append(f"`{name}`")
+                continue
+            low, high = scale[cell] * intervals[cell][0, 2], scale[cell] * intervals[default][1, 2]
+            (beats if low > high else not_yet).append(f"{where} ({low:.0f} {'>' if low > high else '<='} {high:.0f})")
+        said = [f"{word} on {', '.join(where)}" for word, where in (("above", beats), ("not", not_yet)) if where]
+        if said:
+            verdicts.append(f"`{name}`: " + "; ".join(said))
+            winners += [f"`{name}`"] if beats and not not_yet else []
     if not verdicts:
         return []
     return ["", "The rule for SRL's default: a reading replaces it only if, on every task and budget both ran, the "
