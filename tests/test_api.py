@@ -131,6 +131,7 @@ def test_a_pixel_policy_acts_on_the_frames_gymnasium_stacks(tiny):
     env.close()
 
 
+@pytest.mark.slow  # a CLI subprocess
 def test_bad_input_is_the_command_lines_one_sentence(tmp_path):
     with pytest.raises(UserError) as raised:
         srl.train(agent="nope", runs_dir=tmp_path)

@@ -5,6 +5,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # each test runs the script in a subprocess (its imports take seconds)
+
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "probe_study_tables.py"
 AGENTS = ("drqv2", "srl", "dbc", "kemertas", "mico", "simsr", "rap", "deepmdp")
 

@@ -38,8 +38,10 @@ axes:
     T3: [agent=srl, srl.T=3]
     mu_c02: [agent=srl, srl.mu_c=0.2, srl.c1=0.1]
     huber: [agent=srl, srl.distance=huber_elementwise]
-    # RevBis (docs/methods/revbis.md) beside drqv2 and default of the same seeds, at its code's batch of 1024
-    # (docs/decisions.md#d54): --only task=quickstart --only seed=1,2,3,4,5 --only reading=revbis
-    revbis: [agent=revbis]
+    # RevBis (docs/methods/revbis.md) beside drqv2 and default of the same seeds at their batch of 256, so the
+    # comparison is at one batch (docs/decisions.md#d54): --only task=quickstart --only seed=1,2,3,4,5
+    # --only reading=revbis; revbis_b1024 is its code's batch of 1024 (about 4x the update cost)
+    revbis: [agent=revbis, batch_size=256]
+    revbis_b1024: [agent=revbis]
 overrides: [obs=states, frame_stack=1, hidden_dim=256, eval_every_frames=10000, num_eval_episodes=5, "stddev_schedule=linear(1.0,0.1,25000)"]
 resources: {cpus: 1, gpus: 0, memory_gb: 2}
