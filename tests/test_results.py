@@ -286,3 +286,47 @@ def test_the_stats_command_writes_the_profiles(tmp_path):
     assert matplotlib.image.imread(tmp_path / "e" / "profiles_intervals.png").shape[0] > 100
     failed = srl("stats", str(tmp_path / "e"), "--reps", "5")
     assert failed.returncode == 2 and "--reps must be at least 100" in failed.stderr
+
+
+def write_train(run_dir, rows):
+    """train.csv as the trainer writes it: an episode's end a row, the diagnostics blank before the first update."""
+    with open(run_dir / "train.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["frame", "episode_reward", "revbis_c_next"])
+        for frame, value in rows:
+            writer.writerow([frame, 0.0, "" if value is None else value])
+
+
+def test_a_training_diagnostic_is_binned_per_run_then_averaged_over_seeds(tmp_path):
+    from srl.analysis.plot import read_train, train_curve, train_width
+
+    # Episodes end at each seed's own frames (a Gym task): only bins of 1000 frames line the seeds up.
+    one = write_run(tmp_path, "g", "gym/sparse_pendulum", "revbis_sac", 1, [(0, 0.0), (3000, 1.0)])
+    write_train(one, [(200, None), (700, 0.5), (1300, 0.6), (1900, 0.8), (2600, 0.9)])
+    two = write_run(tmp_path, "g", "gym/sparse_pendulum", "revbis_sac", 2, [(0, 0.0), (3000, 1.0)])
+    write_train(two, [(999, 0.3), (1000, 0.5), (2001, 0.7)])
+    runs = find_runs(tmp_path / "g")
+    assert train_curve(read_train(runs[0]), "revbis_c_next", 1000) == {1000: 0.5, 2000: pytest.approx(0.7),
+                                                                        3000: 0.9}
+    assert train_curve(read_train(runs[1]), "revbis_c_next", 1000) == {1000: 0.4, 3000: 0.7}
+    assert train_width(runs) == 150 and train_width(runs, 500) == 500  # a twentieth of 3000 frames
+    from srl.analysis.plot import _mean_over
+
+    frames, mean, std, seeds = _mean_over([train_curve(read_train(r), "revbis_c_next", 1000) for r in runs])
+    assert frames.tolist() == [1000, 3000] and mean.tolist() == pytest.approx([0.45, 0.8]) and seeds == 2
+    assert std.tolist() == pytest.approx([0.05, 0.1])
+
+
+@pytest.mark.slow
+def test_plot_train_draws_a_diagnostic_and_names_the_columns_when_one_is_missing(tmp_path):
+    for seed in (1, 2):
+        run_dir = write_run(tmp_path, "g", "gym/sparse_pendulum", "revbis_sac", seed, [(0, 0.0), (2000, 1.0)])
+        write_train(run_dir, [(500, 0.5 + 0.1 * seed), (1500, 0.7), (2000, 0.8)])
+    done = srl("plot", str(tmp_path / "g"), "--train", "revbis_c_next", "--bin", "1000")
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "g" / "curves_revbis_c_next.png").is_file() and "curves of 1 task:" in done.stdout
+    failed = srl("plot", str(tmp_path / "g"), "--train", "srl_loss")
+    assert failed.returncode == 2 and failed.stderr.count("\n") == 1
+    assert "logs 'srl_loss'" in failed.stderr and "(episode_reward, revbis_c_next)" in failed.stderr
+    failed = srl("plot", str(tmp_path / "g"), "--bin", "1000")
+    assert failed.returncode == 2 and "--bin sets --train's bins" in failed.stderr

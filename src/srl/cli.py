@@ -47,6 +47,10 @@ def main(argv=None):
     plot.add_argument("--split", metavar="KEY", help="a panel per task and value of this config key, e.g. "
                       "noise_dims (Figure 12's layout)")
     plot.add_argument("--seeds", action="store_true", help="draw each seed's curve faintly instead of shading one std")
+    plot.add_argument("--train", metavar="COLUMN", help="a training diagnostic instead of the return: a column of "
+                      "train.csv (e.g. srl_loss, trunk_saturation, revbis_c_next), each run's mean per bin")
+    plot.add_argument("--bin", type=int, metavar="FRAMES", help="--train's bin width (default: a twentieth of the "
+                      "budget)")
     stats = commands.add_parser("stats", help="IQM, median, mean, optimality gap with bootstrap CIs, and "
                                 "performance profiles (rliable)")
     stats.add_argument("dir", help="a directory of runs, e.g. runs/table4")
@@ -203,10 +207,12 @@ def _plot(args):
 
     if args.columns < 1:
         raise UserError("--columns must be at least 1")
-    out = Path(args.out) if args.out else Path(args.dir) / ("curves.png" if args.metric == "reward" else
-                                                           "curves_success.png")
+    if args.bin is not None and not args.train:
+        raise UserError("--bin sets --train's bins: name a train.csv column with --train, or leave --bin out")
+    name = f"curves_{args.train}.png" if args.train else "curves.png" if args.metric == "reward" else "curves_success.png"
+    out = Path(args.out) if args.out else Path(args.dir) / name
     panels = plot(find_runs(args.dir), out, args.metric, reference=not args.no_reference, columns=args.columns,
-                  split=args.split, seeds=args.seeds)
+                  split=args.split, seeds=args.seeds, train=args.train, width=args.bin)
     what = "task" if args.split is None else "panel"
     print(f"curves of {len(panels)} {what}{'s' * (len(panels) > 1)}: {out}")
     return 0

@@ -11,6 +11,7 @@ evaluates a few frames past that point, at frames no other seed shares.
 
 import csv
 import gzip
+import math
 import os
 from pathlib import Path
 
@@ -52,6 +53,35 @@ def scheduled_curve(run, column):
 def mean_curve(runs, column):
     """(frames, mean, std, seeds) over ``runs`` at the evaluation points every one of them has."""
     return _mean_over([scheduled_curve(run, column) for run in runs])
+
+
+def read_train(run):
+    """train.csv's rows as floats (an episode's end each: its return, the latest update's diagnostics), or []."""
+    from srl.analysis.runs import read_evals
+
+    path = Path(run.path) / "train.csv"
+    return read_evals(path) if path.is_file() else []
+
+
+def train_curve(rows, column, width):
+    """{bin end: mean of ``column`` over the rows in that bin} of one run's train.csv rows, bins of ``width``
+    frames ending at width, 2 width, ...: on tasks whose episodes end early every seed logs at its own frames,
+    so only bins line them up. Rows without the column (before the first update) are left out."""
+    bins = {}
+    for row in rows:
+        value = row.get(column, math.nan)
+        if not math.isnan(value):
+            bins.setdefault(int(-(-row["frame"] // width) * width), []).append(value)
+    return {end: float(np.mean(values)) for end, values in sorted(bins.items())}
+
+
+def train_width(runs, width=None):
+    """The bins' width: ``width`` if given, else a twentieth of the longest budget (at least one frame)."""
+    if width is not None:
+        if width < 1:
+            raise UserError("--bin must be at least 1 frame")
+        return int(width)
+    return max(1, max(run.num_train_frames for run in runs) // 20)
 
 
 def reference_curve(task):
@@ -126,10 +156,29 @@ def draw_mean(ax, runs, column, label, color, seeds=False, linewidth=None):
         ax.fill_between(frames, mean - std, mean + std, color=color, alpha=0.2)
 
 
-def plot(runs, path, metric="reward", reference=True, columns=4, split=None, seeds=False):
+def draw_train(ax, runs, column, width, label, color, seeds=False):
+    """One line of a training diagnostic: its bins' mean over ``runs`` at the bins they share, each seed's
+    curve faintly (``seeds``) or one standard deviation shaded; nothing where no run logs that column."""
+    curves = [train_curve(read_train(run), column, width) for run in runs]
+    curve = _mean_over(curves)
+    if curve is None or not len(curve[0]):
+        return
+    frames, mean, std, count = curve
+    ax.plot(frames, mean, color=color, label=f"{label} ({count} seed{'s' * (count > 1)})")
+    if seeds:
+        for points in filter(None, curves):
+            ax.plot(list(points), list(points.values()), color=color, alpha=0.25, linewidth=0.8)
+    else:
+        ax.fill_between(frames, mean - std, mean + std, color=color, alpha=0.2)
+
+
+def plot(runs, path, metric="reward", reference=True, columns=4, split=None, seeds=False, train=None,
+         width=None):
     """Writes the figure to ``path`` and returns its panels' titles, in order: a panel per task, or with ``split``
     (a config key such as ``noise_dims``) per task and value of that key, as Figure 12 lays out its distractor
-    settings. ``seeds``: draw each seed's curve faintly instead of shading one standard deviation."""
+    settings. ``seeds``: draw each seed's curve faintly instead of shading one standard deviation. ``train``: a
+    column of train.csv (a loss, a coefficient such as ``revbis_c_next``) instead of the evaluation return, the
+    mean of each run's rows in bins of ``width`` frames (default a twentieth of the budget)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -137,13 +186,14 @@ def plot(runs, path, metric="reward", reference=True, columns=4, split=None, see
 
     panels = _panels(runs, split)
     styles = line_styles(panels, split)
+    width = train_width(runs, width) if train else None
     columns = min(columns, len(panels))
     rows = -(-len(panels) // columns)
     fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.3 * rows), squeeze=False)
     drawn = []
     for ax, ((task, value), members) in zip(axes.flat, panels.items()):
         title = task if split is None else f"{task}, {split}={value}"
-        if metric == "reward" and reference and (published := reference_curve(task)) is not None:
+        if not train and metric == "reward" and reference and (published := reference_curve(task)) is not None:
             frames, mean, std, count = published
             limit = max(run.evals[-1]["frame"] for run in members if run.evals)
             keep = frames <= limit  # the published million frames would flatten a short run's curve
@@ -155,16 +205,25 @@ def plot(runs, path, metric="reward", reference=True, columns=4, split=None, see
             group = [run for run in members if run.method == method]
             column = "episode_reward" if metric == "reward" else group[0].success_column()
             label, color = styles[(task, value)][method]
-            if column:
+            if train:
+                draw_train(ax, group, train, width, label, color, seeds)
+            elif column:
                 draw_mean(ax, group, column, label, color, seeds)
         if ax.lines:
             drawn.append(title)
         ax.set_title(title, fontsize="medium")
         ax.set_xlabel("frames")
-        ax.set_ylabel("evaluation return" if metric == "reward" else "evaluation success rate")
-        ax.legend(fontsize="small")
+        ax.set_ylabel(f"{train} (train.csv, bins of {width} frames)" if train else
+                      "evaluation return" if metric == "reward" else "evaluation success rate")
+        if ax.lines:
+            ax.legend(fontsize="small")
     for ax in axes.flat[len(panels):]:
         ax.axis("off")
+    if not drawn and train:
+        plt.close(fig)
+        logged = sorted({key for run in runs for key in (read_train(run)[:1] or [{}])[0]} - {"frame"})
+        raise UserError(f"no run under this directory logs {train!r} in its train.csv: name one of its columns"
+                        + (f" ({', '.join(logged)})" if logged else ""))
     if not drawn:
         plt.close(fig)
         raise UserError(f"no run under this directory has a {metric} curve to plot"
