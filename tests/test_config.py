@@ -146,6 +146,8 @@ def test_bad_values_are_refused_with_one_sentence(overrides, words):
     ("seed=1.5", "seed takes an integer, not 1.5"),
     ("lr=fast", "lr takes a number, not 'fast'"),
     ("use_tb=maybe", "use_tb takes true or false, not 'maybe'"),
+    ("compile=1", "compile takes true or false, not '1'"),  # OmegaConf alone would read any integer as a bool
+    ("sac.burst=2", "sac.burst takes true or false, not '2'"),
     ("srl.T=x", "srl.T takes an integer, not 'x'"),  # a method's section, typed by its own dataclass
     ("stddev_schedule=[1]", "stddev_schedule takes a string or null, not [1]"),
 ])
@@ -153,6 +155,27 @@ def test_a_wrong_type_names_the_key_and_the_type_it_takes(override, sentence):
     with pytest.raises(ValueError) as raised:  # a UserError, which a caller's except ValueError catches too
         load_config([override])
     assert type(raised.value) is UserError and str(raised.value) == sentence
+
+
+def test_every_switch_takes_true_or_false_and_refuses_a_number():
+    from srl.config import _structured
+
+    switches = []
+
+    def walk(node, prefix):
+        for name in node:
+            child = node._get_node(name)
+            if OmegaConf.is_config(child):
+                walk(child, f"{prefix}{name}.")
+            elif child._metadata.ref_type is bool:
+                switches.append(f"{prefix}{name}")
+
+    walk(_structured(schema()), "")
+    assert {"compile", "sac.burst", "use_tb"} <= set(switches)
+    assert OmegaConf.select(load_config(["sac.burst=false"]), "sac.burst") is False
+    for key in switches:  # refused before composing, so every key is cheap to try
+        with pytest.raises(UserError, match=f"^{key} takes true or false, not '0'$"):
+            load_config([f"{key}=0"])
 
 
 def test_only_a_task_refusal_lists_the_suites():

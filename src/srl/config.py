@@ -78,6 +78,7 @@ def load_config(overrides=()):
     overrides = [_quote_call(override) for override in overrides]
     _check_group_choices(overrides)
     try:
+        _check_switches(overrides)
         composed = _compose(overrides)
     except HydraException as error:
         raise UserError(_explain_hydra(error, overrides)) from None
@@ -343,6 +344,21 @@ def _explain_hydra(error, overrides):
         if key not in ("agent", "task", "backbone", "variant") and not _is_config_key(key):
             return f"unknown config key {key!r}: the keys are listed in docs/config-keys.md (srl keys)"
     return f"the configuration does not compose: {str(error).strip().splitlines()[0]}"
+
+
+def _check_switches(overrides):
+    """``sac.burst=2`` as one sentence: OmegaConf reads any integer as a bool (2 is true), so a number given for a
+    switch would pass silently as a value nobody meant."""
+    node = _structured(schema())
+    for override in OverridesParser.create().parse_overrides(overrides=overrides):
+        key = override.key_or_group
+        if override.is_delete() or override.is_sweep_override() or not _is_config_key(key):
+            continue
+        parent, _, name = key.rpartition(".")
+        meta = (OmegaConf.select(node, parent) if parent else node)._get_node(name)._metadata
+        value = override.value()
+        if meta.ref_type is bool and not isinstance(value, bool) and not (value is None and meta.optional):
+            raise UserError(f"{key} takes true or false, not {override.get_value_element_as_str()!r}")
 
 
 def _is_config_key(dotted):
