@@ -10,6 +10,12 @@ with each seed's value in brackets (docs/experiments/probe-study.md); with ``--r
 evaluation return and its training episodes with a reward come first (from eval.csv and train.csv).
 ``summary``: the README's table, a row per method, each cell the mean over seeds and over N_m = 2 and 3 (the
 settings with distractors), cartpole / pendulum.
+``compare``: one N_m of a task, a row per figure and method: the mean over seeds with its exact 95% bootstrap
+interval, and its difference from the method ``--against`` names with Welch's interval, the exact permutation p
+and the pages' verdict (srl.analysis.stats), for a slice probed on one pool of states (RevBis' slice):
+
+    python benchmarks/probe_study_tables.py compare cartpole benchmarks/results/probe_study_revbis_cartpole.json \
+        --nm 2 --against revbis --runs runs/probe_study
 """
 
 import argparse
@@ -17,6 +23,7 @@ import math
 from pathlib import Path
 
 from srl.analysis.runs import read_evals
+from srl.analysis.stats import bootstrap_interval, compare, method_line
 from srl.probe import run as probe
 
 AGENTS = {"drqv2": "SAC alone (none)", "srl": "SRL", "dbc": "DBC", "kemertas": "Kemertas", "mico": "MICo",
@@ -103,6 +110,55 @@ def summary_table(paths):
     return "\n".join(lines)
 
 
+def compare_table(task, paths, n, reference, runs=None):
+    """Markdown: each figure of one N_m, each method's mean [exact 95% bootstrap] and each seed's value, and its
+    difference from ``reference`` with compare()'s figures; seeds without a value (a critic that gives every state
+    one value) are left out of that figure's cells."""
+    final = final_rows(paths)
+    agents = ran(final)
+    if reference not in agents:
+        raise SystemExit(f"--against {reference}: no such method in these rows; they have {', '.join(agents)}")
+    variant = f"{task}_noise_dims{n}"
+    seeds = sorted({seed for method, seed in final if method.startswith(f"{variant}/")})
+    if not seeds:
+        raise SystemExit(f"no rows of {variant} in these files")
+    figures = {metric: {a: [final[(f"{variant}/{a}_sac", s)]["latent"].get(metric) for s in seeds
+                            if (f"{variant}/{a}_sac", s) in final] for a in agents}
+               for metric, _ in METRICS if not (metric == "leakage_r2" and n == 1)}
+    names = dict(METRICS)
+    if runs is not None:
+        figures = {"return": {a: [returns(Path(runs) / variant / final[(f"{variant}/{a}_sac", s)]["run"].split(
+            f"/{variant}/", 1)[1])[0] for s in seeds if (f"{variant}/{a}_sac", s) in final] for a in agents},
+            **figures}
+        names["return"] = "final evaluation return"
+    lines = [f"| figure | method | seeds | mean [95%] | per seed | {AGENTS[reference]} minus it | Welch 95% | p | "
+             "verdict |", "|---|---|---|---|---|---|---|---|---|"]
+    bootstraps = set()
+    for metric, cells in figures.items():
+        fmt = (lambda v: f"{v:.1f}") if metric in ("effective_rank", "return") else (lambda v: f"{v:.2f}")
+        ours = [v for v in cells[reference] if v is not None]
+        for agent, values in cells.items():
+            values = [v for v in values if v is not None]
+            if not values:
+                continue
+            mean = sum(values) / len(values)
+            if len(values) > 1:
+                low, high, how = bootstrap_interval(values)
+                bootstraps.add(how)
+                cell = f"{fmt(mean)} [{fmt(low)}, {fmt(high)}]"
+            else:
+                cell = fmt(mean)
+            row = f"| {names[metric]} | {AGENTS[agent]} | {len(values)} | {cell} | {' '.join(fmt(v) for v in values)} |"
+            if agent == reference or len(values) < 2 or len(ours) < 2:
+                lines.append(row + " - | - | - | - |")
+                continue
+            c = compare(ours, values)
+            lines.append(row + f" {'+' if c.difference >= 0 else '-'}{fmt(abs(c.difference))} | "
+                         f"[{fmt(c.welch[0])}, {fmt(c.welch[1])}] | {c.p:.2g} | {c.verdict()} |")
+    return "\n".join([f"{task}, N_m = {n}, seeds {', '.join(map(str, seeds))}: the latent's figures at the end of "
+                      "training. Means: " + "; ".join(sorted(bootstraps)) + ". " + method_line(), ""] + lines)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="table", required=True)
@@ -112,8 +168,19 @@ def main():
     task.add_argument("--runs", help="the grid's runs directory (runs/probe_study), for the returns rows")
     summary = sub.add_parser("summary", help="the README's table")
     summary.add_argument("json", nargs="+")
+    against = sub.add_parser("compare", help="one N_m: means with intervals, differences from one method")
+    against.add_argument("task", choices=["cartpole", "pendulum"])
+    against.add_argument("json", nargs="+")
+    against.add_argument("--nm", type=int, default=2, help="the setting: N_m (default 2)")
+    against.add_argument("--against", default="revbis", help="the method the differences are taken from")
+    against.add_argument("--runs", help="the grid's runs directory, for the final evaluation return")
     args = parser.parse_args()
-    print(task_table(args.task, args.json, args.runs) if args.table == "task" else summary_table(args.json))
+    if args.table == "task":
+        print(task_table(args.task, args.json, args.runs))
+    elif args.table == "compare":
+        print(compare_table(args.task, args.json, args.nm, args.against, args.runs))
+    else:
+        print(summary_table(args.json))
 
 
 if __name__ == "__main__":

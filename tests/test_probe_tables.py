@@ -65,3 +65,28 @@ def test_the_summary_averages_the_settings_with_distractors_per_task(tmp_path):
     pendulum = slice_rows(tmp_path / "p.json", "pendulum", 1, lambda n, a: {1: 0.0, 2: 0.9, 3: 1.0}[n])
     srl = next(l for l in tables("summary", cartpole, pendulum) if l.startswith("| SRL |"))
     assert srl.split(" | ")[1] == "0.70 / 0.95"  # N_m = 2 and 3 only; N_m = 1's R^2 of 0 is left out
+
+
+def test_compare_gives_each_method_an_interval_and_its_difference_from_the_one_named(tmp_path):
+    """RevBis' slice: 3 seeds a side on one pool. Means by hand: the exact bootstrap of 27 resamples of
+    (0.9, 0.8, 1.0) runs from 0.80 to 1.00; RevBis - SAC alone = 0.3 with Welch (both variances 0.01, df 4)
+    0.3 +- 2.776 * 0.0816 = [0.07, 0.53]; the split observed is the most extreme of 20, twice: p = 0.1."""
+    r2 = {("revbis", 1): 0.9, ("revbis", 2): 0.8, ("revbis", 3): 1.0,
+          ("drqv2", 1): 0.5, ("drqv2", 2): 0.6, ("drqv2", 3): 0.7}
+    rows = []
+    for (agent, seed), value in r2.items():
+        method = f"cartpole_noise_dims2/{agent}_sac"
+        run = f"runs/probe_study/cartpole_noise_dims2/gym/x/{agent}_sac/seed{seed}"
+        rows += [{"run": run, "method": method, "task": "gym/x", "seed": seed, "frame": frame, "encoder": latent,
+                  "latent": latent} for frame, latent in ((0, figures(0.0)), (8000, figures(value)))]
+    (tmp_path / "slice.json").write_text(json.dumps(rows))
+    lines = tables("compare", "cartpole", str(tmp_path / "slice.json"), "--nm", "2", "--against", "revbis")
+    assert "exact bootstrap (27 equally likely resamples)" in lines[0]
+    r2_rows = {l.split(" | ")[1]: l for l in lines if l.startswith("| task R^2 |")}
+    assert r2_rows["RevBis"] == "| task R^2 | RevBis | 3 | 0.90 [0.80, 1.00] | 0.90 0.80 1.00 | - | - | - | - |"
+    assert r2_rows["SAC alone (none)"] == ("| task R^2 | SAC alone (none) | 3 | 0.60 [0.50, 0.70] | 0.50 0.60 0.70 | "
+                                           "+0.30 | [0.07, 0.53] | 0.1 | not separated (p cannot go below 0.1 at "
+                                           "these seeds) |")
+    failed = subprocess.run([sys.executable, str(SCRIPT), "compare", "cartpole", str(tmp_path / "slice.json"),
+                             "--against", "dbc"], capture_output=True, text=True)
+    assert failed.returncode == 1 and "no such method in these rows; they have drqv2, revbis" in failed.stderr
