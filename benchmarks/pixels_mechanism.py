@@ -136,7 +136,8 @@ def table(paths):
         theirs = [v for v in (figure(r, part, metric) for r in b.values()) if v is not None]
         name = f"{'z' if part == 'latent' else 'h'} {metric}: {row} - {other}"
         if min(len(ours), len(theirs)) < 2:
-            lines.append(f"| {question} | {name} | - | {len(ours)} / {len(theirs)} | - | - | - | not yet run |")
+            seen = "one seed on a side: not compared" if ours and theirs else "not yet run"
+            lines.append(f"| {question} | {name} | - | {len(ours)} / {len(theirs)} | - | - | - | {seen} |")
             continue
         c = compare(ours, theirs)
         lines.append(f"| {question} | {name} | {c.difference:+.3f} | {len(ours)} / {len(theirs)} | "

@@ -55,6 +55,8 @@ def test_a_seed_probed_in_two_sittings_is_one_file_on_one_pool(tmp_path):
     assert {r.frame: r.figures for r in again} == alone
     text = script("table", out)
     assert "| drqv2 | 0k |" not in text and "| srl | 0k |" not in text  # frame 0 is no frame of training
-    assert "| srl - drqv2 |" not in text and "not yet run" in text  # one seed a side: not compared
+    assert "| srl - drqv2 |" not in text  # one seed a side: not compared, and said so
+    assert "z spread: srl - drqv2 | - | 1 / 1 | - | - | - | one seed on a side: not compared |" in text
+    assert "z spread: dbc - drqv2 | - | 0 / 1 | - | - | - | not yet run |" in text
     figure = tmp_path / "curves.png"
     assert "curves:" in script("curves", out, figure) and figure.stat().st_size > 10_000
