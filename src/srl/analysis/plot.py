@@ -212,9 +212,8 @@ def plot(runs, path, metric="reward", reference=True, columns=4, split=None, see
         if ax.lines:
             drawn.append(title)
         ax.set_title(title, fontsize="medium")
-        ax.set_xlabel("frames")
-        ax.set_ylabel(f"{train} (train.csv, bins of {width} frames)" if train else
-                      "evaluation return" if metric == "reward" else "evaluation success rate")
+        ax.set_xlabel(f"frames (train.csv, bins of {width})" if train else "frames")
+        ax.set_ylabel(train if train else "evaluation return" if metric == "reward" else "evaluation success rate")
         if ax.lines:
             ax.legend(fontsize="small")
     for ax in axes.flat[len(panels):]:
