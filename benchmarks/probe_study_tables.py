@@ -60,6 +60,11 @@ def returns(run):
     return final, sum(r > 0 for r in episodes), len(episodes)
 
 
+def run_dir(runs, variant, row):
+    """A row's run directory under the runs directory given: its folders below the variant."""
+    return Path(runs) / variant / row["run"].split(f"/{variant}/", 1)[1]
+
+
 def ran(final):
     """AGENTS, less those with no row here (a method added after these runs, such as RevBis)."""
     return {a: name for a, name in AGENTS.items() if any(method.endswith(f"/{a}_sac") for method, _ in final)}
@@ -75,8 +80,8 @@ def task_table(task, paths, runs=None):
         if not any((f"{variant}/{a}_sac", s) in final for a in agents for s in seeds):
             continue
         if runs is not None:  # the run's folders below the variant, under the runs directory given
-            cells = {a: [returns(Path(runs) / variant / final[(f"{variant}/{a}_sac", s)]["run"].split(
-                f"/{variant}/", 1)[1]) for s in seeds] for a in agents}
+            cells = {a: [returns(run_dir(runs, variant, final[(f"{variant}/{a}_sac", s)])) for s in seeds]
+                     for a in agents}
             lines.append(f"| {n} | final evaluation return | " + " | ".join(
                 mean_of([r for r, _, _ in cells[a]], lambda v: f"{v:.0f}" if v >= 10 else f"{v:.1f}")
                 for a in agents) + " |")
@@ -127,9 +132,8 @@ def compare_table(task, paths, n, reference, runs=None):
                for metric, _ in METRICS if not (metric == "leakage_r2" and n == 1)}
     names = dict(METRICS)
     if runs is not None:
-        figures = {"return": {a: [returns(Path(runs) / variant / final[(f"{variant}/{a}_sac", s)]["run"].split(
-            f"/{variant}/", 1)[1])[0] for s in seeds if (f"{variant}/{a}_sac", s) in final] for a in agents},
-            **figures}
+        figures = {"return": {a: [returns(run_dir(runs, variant, final[(f"{variant}/{a}_sac", s)]))[0] for s in seeds
+                              if (f"{variant}/{a}_sac", s) in final] for a in agents}, **figures}
         names["return"] = "final evaluation return"
     lines = [f"| figure | method | seeds | mean [95%] | per seed | {AGENTS[reference]} minus it | Welch 95% | p | "
              "verdict |", "|---|---|---|---|---|---|---|---|---|"]

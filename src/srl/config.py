@@ -349,16 +349,21 @@ def _explain_hydra(error, overrides):
 def _check_switches(overrides):
     """``sac.burst=2`` as one sentence: OmegaConf reads any integer as a bool (2 is true), so a number given for a
     switch would pass silently as a value nobody meant."""
-    node = _structured(schema())
     for override in OverridesParser.create().parse_overrides(overrides=overrides):
         key = override.key_or_group
         if override.is_delete() or override.is_sweep_override() or not _is_config_key(key):
             continue
-        parent, _, name = key.rpartition(".")
-        meta = (OmegaConf.select(node, parent) if parent else node)._get_node(name)._metadata
+        meta = _metadata(key)
         value = override.value()
         if meta.ref_type is bool and not isinstance(value, bool) and not (value is None and meta.optional):
-            raise UserError(f"{key} takes true or false, not {override.get_value_element_as_str()!r}")
+            raise UserError(f"{key} takes {TYPE_WORDS[bool]}, not {override.get_value_element_as_str()!r}")
+
+
+def _metadata(key):
+    """The schema's metadata of one config key (its type, whether null is allowed)."""
+    parent, _, name = key.rpartition(".")
+    node = _structured(schema())
+    return (OmegaConf.select(node, parent) if parent else node)._get_node(name)._metadata
 
 
 def _is_config_key(dotted):
@@ -380,9 +385,7 @@ def _wrong_type(error):
     key = getattr(error, "full_key", None)
     if not isinstance(error, ValidationError) or not key or not _is_config_key(key):
         return None
-    parent, _, name = key.rpartition(".")
-    node = _structured(schema())
-    meta = (OmegaConf.select(node, parent) if parent else node)._get_node(name)._metadata
+    meta = _metadata(key)
     words = TYPE_WORDS.get(meta.ref_type)
     if words is None:
         return None

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from srl.analysis.runs import read_evals
 from srl.errors import UserError
 
 REFERENCE = Path(__file__).parent / "reference" / "drqv2"
@@ -57,8 +58,6 @@ def mean_curve(runs, column):
 
 def read_train(run):
     """train.csv's rows as floats (an episode's end each: its return, the latest update's diagnostics), or []."""
-    from srl.analysis.runs import read_evals
-
     path = Path(run.path) / "train.csv"
     return read_evals(path) if path.is_file() else []
 
