@@ -208,7 +208,7 @@ def test_the_paper_grids_compose_with_their_variants_apart():
 
 @pytest.mark.slow
 def test_the_learning_benchmarks_are_grids_of_their_own():
-    sizes = {"objective_learning": 3 * 3, "gym_learning": 3 * 2 * 2 * 2, "fig12_cpu": 5 * 2 * 2 * 7, "srl_readings": 10 * 3 * 20, "fidelity": 5 * 2 * 6, "bf16": 3 * 2}
+    sizes = {"objective_learning": 3 * 3, "gym_learning": 3 * 2 * 2 * 2, "fig12_cpu": 5 * 2 * 2 * 7, "srl_readings": 10 * 3 * 21, "fidelity": 5 * 2 * 6, "bf16": 3 * 2}
     for name, size in sizes.items():
         grid = load_grid(name)
         assert len(grid.runs) == size and grid.resources.cpus == 1, name
