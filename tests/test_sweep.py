@@ -217,8 +217,11 @@ def test_the_learning_benchmarks_are_grids_of_their_own():
         "gym/sparse_pendulum", 12000, 128, "sac")
     assert cpu.stddev_schedule is None and not cpu.kemertas.max_norm and cpu.extras.ir and cpu.extras.id
     screen = load_grid("srl_readings", only={"task": {"quickstart"}, "seed": {"1", "2", "3"}}).runs
-    assert len(screen) == 3 * 20 and {(r.cfg.task_name, r.cfg.num_train_frames) for r in screen} == {
+    assert len(screen) == 3 * 21 and {(r.cfg.task_name, r.cfg.num_train_frames) for r in screen} == {
         ("dmc/cartpole_swingup", 60000)}
+    # RevBis beside the other readings at their batch; its code's 1024 is a reading of its own (decision 54)
+    assert {r.variant: r.cfg.batch_size for r in screen if r.cfg.agent.name == "revbis"} == {
+        "revbis": 256, "revbis_b1024": 1024}
     sparse = next(r.cfg for r in load_grid("srl_readings").runs if r.variant == "margin_only"
                   and r.cfg.task_name == "dmc/cartpole_swingup_sparse")
     assert (sparse.num_train_frames, sparse.obs, sparse.srl.target, sparse.agent.name) == (
