@@ -91,6 +91,17 @@ def load_config(overrides=()):
     return cfg
 
 
+def load_shared_config(overrides=()):
+    """``load_config``'s result, kept per override list: read-only and shared by every caller, so a process that
+    loads a grid again (a sweep's status, a test, a notebook) composes each of its settings once."""
+    return _load_shared(tuple(overrides), (_store(), _conf_files()))
+
+
+@functools.lru_cache(maxsize=1024)
+def _load_shared(overrides, stamp):
+    return load_config(list(overrides))
+
+
 GROUPS = ("agent", "task", "backbone", "variant", "preset", "schema")
 PLAIN_KEY = re.compile(r"[A-Za-z_]\w*(\.\w+)*")
 

@@ -23,6 +23,7 @@ the labels of the other axes (``noise_dims1_kemertas_nonorm``). Two runs never s
 """
 
 import copy
+import functools
 import itertools
 import re
 from dataclasses import dataclass, field
@@ -31,7 +32,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from srl.config import _is_config_key, load_config
+from srl.config import _is_config_key, load_shared_config
 from srl.errors import UserError
 
 OWN_FOLDERS = ("task", "agent", "seed")  # axes the run directory already spells out
@@ -49,13 +50,28 @@ class Resources:
 class Run:
     overrides: list  # what `srl train` gets
     variant: str
-    cfg: object = None
+    composed: object = None  # the configuration, shared by the seeds of one setting (read-only)
+    seed: int | None = None  # this run's seed where it differs from ``composed``'s
+
+    @functools.cached_property
+    def cfg(self):
+        """The run's own configuration, copied from the shared one on first use: a grid of hundreds of runs
+        loads in the time of its settings, not of its runs."""
+        if self.seed is None or self.seed == self.composed.seed:
+            return self.composed
+        cfg = copy.deepcopy(self.composed)
+        OmegaConf.set_readonly(cfg, False)
+        cfg.seed = self.seed
+        OmegaConf.set_readonly(cfg, True)
+        return cfg
 
     @property
     def run_dir(self):
         from srl.training.rundir import run_directory
 
-        return run_directory(self.cfg)
+        if "cfg" in self.__dict__ or self.seed is None:
+            return run_directory(self.cfg)
+        return run_directory(self.composed).with_name(f"seed{self.seed}")
 
 
 @dataclass
@@ -175,15 +191,10 @@ def load_grid(name, runs_dir="runs", extra=(), only=None):
         key = tuple(o for o in overrides if not (plain and o.startswith("seed="))) if plain else tuple(overrides)
         if key not in composed:  # the seeds of one setting share its composition (Hydra takes ~50 ms a run)
             try:
-                composed[key] = load_config(overrides)
+                composed[key] = load_shared_config(overrides)
             except UserError as error:
                 raise UserError(f"{where}: the run {' '.join(overrides)} does not compose: {error}") from None
-        cfg = copy.deepcopy(composed[key])
-        if plain:
-            OmegaConf.set_readonly(cfg, False)
-            cfg.seed = int(seeds[-1].partition("=")[2])
-            OmegaConf.set_readonly(cfg, True)
-        grid.runs.append(Run(overrides, variant, cfg))
+        grid.runs.append(Run(overrides, variant, composed[key], int(seeds[-1].partition("=")[2]) if plain else None))
     directories = [run.run_dir for run in grid.runs]
     if len(set(directories)) != len(directories):
         twice = next(d for d in directories if directories.count(d) > 1)
