@@ -97,6 +97,7 @@ def _python312():
     return None
 
 
+@pytest.mark.device_walk  # a venv and a pip install of the image's packages: for the session that is lent a GPU
 @pytest.mark.skipif(_python312() is None, reason="needs a Python 3.12 interpreter, as on the GPU image")
 def test_the_kit_renders_under_python_3_12_and_numpy_2_5_as_on_the_gpu_image(kit, tmp_path):
     """The GPU image has numpy 2.5.2, which the kit does not replace: the benchmark's environment code must
@@ -122,20 +123,22 @@ def run_sh(out, *stages):
                           env={**os.environ, "PYTHON": sys.executable})
 
 
-# SRL's stages walk every code path of the plan: the update timed eager and compiled, the host-sync check, the
-# frames-per-hour run with one environment in process and with two in workers. DrQ-v2's stages run the same
-# functions with another agent name (its compiled update is checked against the eager one in test_compile.py),
-# so plain pytest walks SRL's and `pytest -m device_walk` walks all seven, as run.sh does on the GPU.
-SRL_STAGES = ("updates srl", "fph srl 2", "syncs srl", "fph srl 1")
+# Plain pytest walks SRL's two stages that hold the plan's machinery: the update timed eager and compiled (the
+# first compile, which warms Inductor's cache for the rest) and frames per hour with two environments in workers,
+# each stage in its process under its box. The host-sync check, one environment in process and DrQ-v2's stages
+# run the same functions with other arguments, so `pytest -m device_walk` walks all seven, as run.sh does on the
+# GPU (their parts are tested on their own: the compiled update in test_compile.py, one environment in process
+# against workers in test_parallel_envs.py).
+SRL_STAGES = ("fph srl 2", "updates srl")  # in the plan's order the other way round
 
 
-def check_walk(out, agents, fph):
+def check_walk(out, agents, fph, syncs=True):
     report = json.loads((out / "gpu_benchmark.json").read_text())
     assert report["failures"] == []
     assert set(report["updates"]) == set(agents)
     for agent in agents:
         assert report["updates"][agent]["eager_ms"] > 0 and report["updates"][agent]["compiled_ms"] > 0
-    assert set(report["host_syncs"]) == {"srl compile=false", "srl compile=true"}
+    assert set(report["host_syncs"]) == ({"srl compile=false", "srl compile=true"} if syncs else set())
     assert set(report["frames_per_hour"]) == fph
     for run in report["frames_per_hour"].values():
         # Learning-phase rounds only, whole rounds of whole episodes, their time accounted for.
@@ -153,11 +156,10 @@ def check_walk(out, agents, fph):
 def test_the_cpu_dry_walk_runs_every_stage_of_one_agent_and_writes_its_figures(tmp_path):
     result = run_sh(tmp_path, *SRL_STAGES)
     assert result.returncode == 0, result.stdout[-4000:]
-    log = check_walk(tmp_path, ["srl"], {"srl N=1", "srl N=2"})
-    # The plan's order, not the command line's, and nothing of the stages left out.
-    assert log.index("== updates srl") < log.index("== fph srl 2") < log.index("== syncs srl") < log.index(
-        "== fph srl 1")
-    assert "drqv2" not in log
+    log = check_walk(tmp_path, ["srl"], {"srl N=2"}, syncs=False)
+    # The plan's order, not the command line's, and only the stages named.
+    assert log.index("== updates srl") < log.index("== fph srl 2")
+    assert "drqv2" not in log and "== syncs" not in log and "== fph srl 1" not in log
 
 
 @pytest.mark.device_walk

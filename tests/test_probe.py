@@ -86,6 +86,11 @@ def test_variant_folders_given_apart_keep_their_variant_in_the_method(runs, tmp_
     twice = srl("probe", str(grid / "q"), str(tmp_path / "copy/q"), "--states", "60", "--out", str(tmp_path / "o"))
     assert twice.returncode == 2 and "are both q/dbc on gym/continuous_cartpole, seed 1" in twice.stderr
     assert twice.stderr.count("\n") == 1
+    # one variant's folder alone names its runs as the grid's folder does only when asked (srl probe --variant-names)
+    from srl.probe.run import probe
+
+    assert [r.method for r in probe([grid / "q"], 60)] == ["dbc"]
+    assert [r.method for r in probe([grid / "q"], 60, variant_names=True)] == ["q/dbc"]
 
 
 def test_gym_true_state_is_the_task_state_and_the_distractors_the_extra_dimensions():

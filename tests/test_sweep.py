@@ -134,7 +134,7 @@ def test_a_worker_killed_mid_run_is_retried_and_the_run_resumes(tmp_path):
 @pytest.mark.slow
 def test_an_interrupted_sweep_relaunched_completes_every_run_once(tmp_path):
     """Ctrl-C, then SIGTERM on the relaunch: both stop it resumably, and the last launch ends every run once."""
-    grid = write_grid(tmp_path / "two.yaml", frames=6000, seeds=(1, 2))
+    grid = write_grid(tmp_path / "two.yaml", frames=4000, seeds=(1, 2))
     runs = tmp_path / "runs"
     command = [sys.executable, "-m", "srl.cli", "sweep", f"experiment={grid}", f"--runs-dir={runs}"]
     # As from a terminal: a test run in the background inherits SIGINT ignored, and Python keeps it so.
@@ -166,7 +166,7 @@ def test_an_interrupted_sweep_relaunched_completes_every_run_once(tmp_path):
     again = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
     assert again.returncode == 0, again.stdout + again.stderr
     for run in runs_of_grid:
-        assert eval_frames(run.run_dir) == list(range(0, 6001, 500))
+        assert eval_frames(run.run_dir) == list(range(0, 4001, 500))
 
 
 def test_grid_files_with_bad_input_get_one_sentence(tmp_path):

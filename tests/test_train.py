@@ -64,7 +64,6 @@ def test_a_tiny_run_writes_its_files(tiny):
 @pytest.mark.slow
 @pytest.mark.parametrize("envs", [[], ["num_envs=2"]], ids=["one_env", "two_envs"])
 def test_a_killed_run_resumes_to_the_same_weights_and_logs(tiny, tmp_path, envs):
-    reference = Trainer(load_config(tiny + envs + ["experiment=whole"]), quiet=True).run()
     args = tiny + envs + ["experiment=killed"]
     process = subprocess.Popen([sys.executable, "-m", "srl.cli", "train", "--quiet", *args],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -78,8 +77,12 @@ def test_a_killed_run_resumes_to_the_same_weights_and_logs(tiny, tmp_path, envs)
     process.wait()
     interrupted = checkpoint.load(killed_dir / "checkpoint.pt")["counters"]["step"]
     assert 0 < interrupted < 300
-    result = srl(args)
-    assert result.returncode == 0, result.stderr
+    # The resumed run in its process and the uninterrupted one in this, side by side: each is seeded on its own.
+    resumed_run = subprocess.Popen([sys.executable, "-m", "srl.cli", "train", "--quiet", *args],
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    reference = Trainer(load_config(tiny + envs + ["experiment=whole"]), quiet=True).run()
+    _, stderr = resumed_run.communicate(timeout=600)
+    assert resumed_run.returncode == 0, stderr
     whole, resumed = checkpoint.load(reference / "checkpoint.pt"), checkpoint.load(killed_dir / "checkpoint.pt")
     for part in ("encoder", "actor", "critic", "critic_target", "encoder_opt", "critic_opt"):
         flat_a, flat_b = _flatten(whole["agent"][part]), _flatten(resumed["agent"][part])

@@ -85,6 +85,9 @@ def main(argv=None):
     probe.add_argument("--pool", choices=("policies", "uniform"), default="policies",
                        help="the probe states: visited by the runs' own policies, pooled (default), or by held "
                        "uniform random actions, one set per seed, the same whichever runs are probed with it")
+    probe.add_argument("--variant-names", action="store_true", help="name every run after its grid variant first "
+                       "(its config's experiment), as probing the grid's folder would: for a slice given by its "
+                       "variant's folder, e.g. runs/probe_study/pendulum_noise_dims2, whose rows join the grid's")
     probe.add_argument("--out", help="where probe.json and the figure go (default: the first directory given; "
                        "needed with probe.json inputs)")
     sweep = commands.add_parser("sweep", help="run an experiment grid as Ray tasks, locally or on a cluster")
@@ -261,7 +264,7 @@ def _probe(args):
         raise UserError(f"--out {args.out} would overwrite the probe.json it reads: give another directory")
     results = [row for path in saved for row in read_rows(path)]
     if runs:
-        results += probe(runs, args.states, args.over_training, args.pool)
+        results += probe(runs, args.states, args.over_training, args.pool, args.variant_names)
     print(table(results), end="")
     out = Path(args.out) if args.out else Path(runs[0])
     print(f"figures: {write(results, out)}")

@@ -149,15 +149,17 @@ def probe_one(run, probe, pairs, weights=None):
     return Probed(run.path, run.method, run.task, run.seed, int(frame), figures)
 
 
-def probe(paths, count=1000, over_training=False, pool="policies"):
+def probe(paths, count=1000, over_training=False, pool="policies", variant_names=False):
     """Probe the runs under ``paths`` (run directories or directories of runs): [Probed], a row per run (per kept
     weights file and run with ``over_training``), on a set pooled from the runs' policies or, with
-    ``pool="uniform"``, one drawn per seed by held uniform actions (the module's docstring)."""
+    ``pool="uniform"``, one drawn per seed by held uniform actions (the module's docstring). ``variant_names``
+    names every run after its variant first, as probing the grid's folder would, for a slice given by its
+    variant's folder whose rows join the grid's."""
     if count < 20:
         raise UserError("srl probe needs --states >= 20 for a cross-validated R^2 to mean anything")
     if pool not in POOLS:
         raise UserError(f"--pool {pool} is not a probe pool: use one of {', '.join(POOLS)}")
-    runs = _named_apart([run for path in paths for run in find_runs(path)])
+    runs = _named_apart([run for path in paths for run in find_runs(path)], variant_names)
     missing = [str(run.path) for run in runs if not (run.path / "checkpoint.pt").is_file()]
     if missing:
         raise UserError(f"{missing[0]} has no checkpoint.pt: finish the run (or train with save_checkpoint=true)")
@@ -177,7 +179,7 @@ def probe(paths, count=1000, over_training=False, pool="policies"):
     return results
 
 
-def _named_apart(runs):
+def _named_apart(runs, variant_names=False):
     """The runs found under several paths, each once, with names that tell them apart.
 
     A run is named by the folders below the path it was found under (``srl.analysis.runs``), so the variant
@@ -186,7 +188,7 @@ def _named_apart(runs):
     after its variant (the ``experiment`` of its config) first, as probing the grid's folder would have named it.
     """
     unique = list({run.path.resolve(): run for run in runs}.values())  # a run given twice (its folder and above)
-    if len({(run.method, run.task, run.seed) for run in unique}) == len(unique):
+    if not variant_names and len({(run.method, run.task, run.seed) for run in unique}) == len(unique):
         return unique
     for run in unique:
         experiment = str(run.config.get("experiment", ""))
