@@ -8,7 +8,7 @@ from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from srl.config import (_compose, _explain_hydra, _explain_omegaconf, _hydra_compose, _store, available, conf_dir,
-                        load_config)
+                        load_config, load_shared_config)
 from srl.errors import UserError
 from srl.keys import schema
 
@@ -76,16 +76,19 @@ def test_a_composition_is_hydras_whole_composition(overrides):
 
 
 def test_a_preset_edited_in_the_same_process_composes_afresh():
-    """A notebook's session that edits a preset between two srl.train calls gets the edited one, not the kept
-    composition."""
+    """A notebook's session that edits a preset between two srl.train calls (or two loads of a grid) gets the
+    edited one, not the kept composition."""
     path = conf_dir() / "variant" / "edited_in_this_session.yaml"
     try:
         path.write_text("# @package _global_\nbatch_size: 64\n")
         assert load_config(["variant=edited_in_this_session", "seed=2"]).batch_size == 64
+        shared = load_shared_config(["variant=edited_in_this_session"])  # a grid's setting, kept for its next load
+        assert shared.batch_size == 64 and load_shared_config(["variant=edited_in_this_session"]) is shared
         written = path.stat().st_mtime_ns
         path.write_text("# @package _global_\nbatch_size: 96\n")
         os.utime(path, ns=(written + 10**9, written + 10**9))  # a coarse clock may not tick between the writes
         assert load_config(["variant=edited_in_this_session", "seed=3"]).batch_size == 96
+        assert load_shared_config(["variant=edited_in_this_session"]).batch_size == 96
     finally:
         path.unlink(missing_ok=True)
 
