@@ -69,9 +69,8 @@ class Run:
     def run_dir(self):
         from srl.training.rundir import run_directory
 
-        if "cfg" in self.__dict__ or self.seed is None:
-            return run_directory(self.cfg)
-        return run_directory(self.composed).with_name(f"seed{self.seed}")
+        shared = run_directory(self.composed)  # the seed's folder named from the seed, not from a copy
+        return shared if self.seed is None else shared.with_name(f"seed{self.seed}")
 
 
 @dataclass
