@@ -63,6 +63,51 @@ def test_the_encoder_is_trained_by_the_critic_loss_alone():
         assert torch.allclose(p.grad, q.grad, atol=1e-6), f"{name}: the encoder saw a gradient besides the critic's"
 
 
+def drqv2_action(mean, std, clip, xi):
+    """DrQ-v2's target and actor action by hand: the mean plus clipped noise, clamped inside [-1, 1]."""
+    return (mean + (std * xi).clamp(-clip, clip)).clamp(-1 + 1e-6, 1 - 1e-6)
+
+
+def test_the_critic_and_actor_losses_are_drqv2s_written_out_by_hand():
+    agent = make(["stddev_clip=0.3"])
+    with torch.no_grad():  # push the actor's means towards +-1, so that the clamp is exercised too
+        agent.actor.policy[-1].weight.mul_(40)
+    batch = random_batch()
+    step, std = 0, agent.std(0)
+    assert std == pytest.approx(1.0)  # the schedule's start, so that the 0.3 clip cuts most draws
+    with torch.no_grad():
+        h, next_h = agent.encoder(batch.obs), agent.encoder(batch.next_obs)
+    z = agent.critic.trunk(h)
+
+    torch.manual_seed(5)
+    loss, metrics = agent.critic_loss(z, batch.action, batch.reward, batch.discount, next_h, step)
+    torch.manual_seed(5)
+    xi = torch.randn(batch.action.shape)
+    with torch.no_grad():
+        mean = agent.actor(next_h, std).mean
+        next_action = drqv2_action(mean, std, 0.3, xi)
+        assert ((std * xi).abs() > 0.3).float().mean() > 0.5 and (next_action.abs() >= 1 - 1e-6).any()
+        t1, t2 = agent.critic_target(next_h, next_action)
+        target = batch.reward + batch.discount * torch.minimum(t1, t2)
+        q1, q2 = agent.critic(h, batch.action)
+        expected = ((q1 - target) ** 2).mean() + ((q2 - target) ** 2).mean()
+    assert loss.item() == pytest.approx(expected.item(), rel=1e-6)
+    assert metrics["critic_target_q"].item() == pytest.approx(target.mean().item(), rel=1e-6)
+
+    torch.manual_seed(6)
+    actor_loss, _, action = agent.actor_loss(h, std)
+    torch.manual_seed(6)
+    xi = torch.randn(batch.action.shape)
+    with torch.no_grad():
+        hand_action = drqv2_action(agent.actor(h, std).mean, std, 0.3, xi)
+        q1, q2 = agent.critic(h, hand_action)
+    torch.testing.assert_close(action.detach(), hand_action)
+    assert actor_loss.item() == pytest.approx(-torch.minimum(q1, q2).mean().item(), rel=1e-6)
+    # the clamp passes the gradient straight through (DrQ-v2's TruncatedNormal), so the actor learns at the edges
+    actor_loss.backward()
+    assert agent.actor.policy[-1].weight.grad.abs().sum() > 0
+
+
 def test_the_actor_update_leaves_encoder_and_critic_alone():
     agent = make()
     h = agent.encoder(random_batch().obs).detach()
