@@ -120,6 +120,32 @@ def test_the_latent_model_loss_trains_the_latent_model_alone():
     assert metrics["model_error"].item() == pytest.approx(metrics["srl_model_loss"].item())  # deterministic: MSE
 
 
+@pytest.mark.parametrize("model", ["deterministic", "probabilistic"])
+def test_the_whole_srl_loss_is_its_weighted_term_plus_the_latent_models_by_hand(model):
+    """L = srl.coef L_SRL + L_psi, with L_psi the model's squared error (deterministic) or its Gaussian NLL
+    (probabilistic), each summed over the latent's dimensions and averaged over the rows, on frozen latents."""
+    agent = make("srl", ["srl.coef=0.3", "srl.eps_mode=fixed", f"srl.model={model}", "srl.model_batch_size=0"],
+                 obs_shape=(5,), dtype=torch.float32)
+    objective, batch = agent.objectives[0], window_batch(obs_shape=(5,), dtype=torch.float32)
+    encoded = encode(agent, batch)
+    torch.manual_seed(3)
+    loss, metrics = objective.loss(agent, encoded, batch, 10_000)
+
+    torch.manual_seed(3)  # the same draws in the same order: the pairing, then whatever the target draws
+    z = objective.latent(encoded)
+    bisim, _ = objective.bisim_loss(z, pair_permutation(z.shape[0]), batch)
+    with torch.no_grad():
+        next_z = objective.latent.frozen(agent, batch.window_obs[:, 0]).double().numpy()
+        mu, sigma = (t.double().numpy() for t in objective.model(z.detach(), batch.action))
+    squared_error = model_loss = ((mu - next_z) ** 2).sum(-1).mean()
+    if model == "probabilistic":
+        model_loss = (0.5 * ((mu - next_z) / sigma) ** 2 + np.log(sigma)).sum(-1).mean()
+        assert sigma.std() > 0 and abs(model_loss - squared_error) > 1e-3  # the NLL is another figure
+    assert metrics["model_error"].item() == pytest.approx(squared_error, rel=1e-5)
+    assert metrics["srl_model_loss"].item() == pytest.approx(model_loss, rel=1e-5)
+    assert loss.item() == pytest.approx(0.3 * bisim.item() + model_loss, rel=1e-5)
+
+
 def test_the_latent_model_learns_its_target_on_frozen_latents():
     agent = make("srl", ["srl.model_batch_size=0"], obs_shape=(5,), dtype=torch.float32)
     objective, batch = agent.objectives[0], window_batch(obs_shape=(5,), dtype=torch.float32)
