@@ -357,6 +357,39 @@ def test_dbc_transition_loss_is_the_gaussian_nll_of_the_next_latent():
     assert error.item() == pytest.approx(next_z.pow(2).sum(-1).mean().item(), rel=1e-5)
 
 
+@pytest.mark.parametrize("model", ["probabilistic", "deterministic"])
+def test_dbcs_whole_loss_is_half_its_bisimulation_term_plus_the_model_and_reward_losses(model):
+    """L = dbc.coef L_bisim + L_T + L_R, dbc.coef = 0.5; deterministic: L_T = 1/2 mean (mu - z')^2 (sigma = 1) and
+    the reward decoder reads mu itself. On states nothing is shifted, so the draws are the decoder's sample,
+    then the pairing."""
+    agent = make("dbc", [f"dbc.model={model}"], obs_shape=(5,), dtype=torch.float32)
+    objective, batch = agent.objectives[0], window_batch(window=1, obs_shape=(5,), dtype=torch.float32)
+    assert objective.coef == 0.5
+    encoded = encode(agent, batch)
+    torch.manual_seed(8)
+    loss, metrics = objective.loss(agent, encoded, batch, 10_000)
+
+    torch.manual_seed(8)
+    z = objective.embed(encoded)
+    with torch.no_grad():
+        mu, sigma = objective.predict(z, batch.action)
+        next_z = objective.latent.frozen(agent, batch.window_obs[:, 0])
+        xi = torch.randn_like(sigma)
+        perm = pair_permutation(z.shape[0])
+        decoded = objective.reward_decoder(mu + sigma * xi).double().numpy()
+    mu_, sigma_, next_ = (t.double().numpy() for t in (mu, sigma, next_z))
+    if model == "probabilistic":
+        transition = (0.5 * ((mu_ - next_) / sigma_) ** 2 + np.log(sigma_)).mean()
+    else:
+        assert not sigma_.any()  # no noise: the decoder reads the mean
+        transition = 0.5 * ((mu_ - next_) ** 2).mean()
+    reward = ((decoded - batch.window_reward[:, :1].double().numpy()) ** 2).mean()
+    bisim, _ = objective.bisim_loss(z, batch.window_reward[:, :1], mu, sigma, perm)
+    assert metrics["dbc_transition_loss"].item() == pytest.approx(transition, rel=1e-5)
+    assert metrics["dbc_reward_loss"].item() == pytest.approx(reward, rel=1e-5)
+    assert loss.item() == pytest.approx(0.5 * bisim.item() + transition + reward, rel=1e-5)
+
+
 def test_on_state_observations_the_srl_loss_is_summed_with_the_critics():
     """States: the MLP encoder, no shift. SRL's default encoder step (summed): one backward of the critic's loss
     plus the objective's, on the one encoding, with the critic's target noise drawn first. (DBC's own step after
