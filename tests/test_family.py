@@ -155,6 +155,12 @@ def test_rap_loss_by_hand_and_its_state_reward_model_trains():
         z = objective.latent(encode(agent, data))
         mu, sigma = (numpy(t) for t in objective.model(z, data.action))
         out = numpy(objective.state_reward(z))
+        # the model losses' draws come after the pairing: the next latent (no shift on states), then the sample
+        nxt = numpy(objective.latent.frozen(agent, data.window_obs[:, 0]))
+        eps = torch.randn(mu.shape)
+        sample = torch.from_numpy(mu).float() + torch.from_numpy(sigma).float() * eps
+        decoded = numpy(objective.reward_decoder(sample))[:, 0]
+        eps = numpy(eps)
     z, r = numpy(z), numpy(data.window_reward[:, 0])
     std = 1e-4 + (1 - 1e-4) / (1 + np.exp(-out[:, 1]))
     transition = np.sqrt((mu - mu[perm]) ** 2 + (sigma - sigma[perm]) ** 2).mean(-1)
@@ -164,8 +170,11 @@ def test_rap_loss_by_hand_and_its_state_reward_model_trains():
     state_reward = 0.5 * (0.5 * ((out[:, 0] - r) / std) ** 2 + np.log(std)).mean()
     assert metrics["rap_loss"].item() == pytest.approx(rap, rel=1e-4)
     assert metrics["rap_state_reward_loss"].item() == pytest.approx(state_reward, rel=1e-4)
-    model = metrics["rap_model_loss"].item() + metrics["rap_reward_loss"].item()
-    assert loss.item() == pytest.approx(0.5 * rap + 0.5 * state_reward + 1e-4 * model, rel=1e-4)
+    model_nll = (0.5 * ((mu - nxt) / sigma) ** 2 + np.log(sigma)).mean()
+    reward_decoder = ((decoded - r) ** 2).mean()
+    assert metrics["rap_model_loss"].item() == pytest.approx(model_nll, rel=1e-4)
+    assert metrics["rap_reward_loss"].item() == pytest.approx(reward_decoder, rel=1e-4)
+    assert loss.item() == pytest.approx(0.5 * rap + 0.5 * state_reward + 1e-4 * (model_nll + reward_decoder), rel=1e-4)
     loss.backward()
     for module in (agent.encoder, objective.state_reward, objective.model, objective.reward_decoder):
         assert has_grad(module)
