@@ -44,6 +44,36 @@ def test_with_dbcs_weights_and_the_l2_distance_the_bisimulation_loss_is_dbcs():
         dbc.bisim_loss(z, reward, mu, sigma, perm)[0].item())
 
 
+@pytest.mark.parametrize("distance", ["l2", "l1", "huber_elementwise"])
+def test_their_bisimulation_loss_with_their_weights_by_hand(distance):
+    """mean (d(z_i, z_j) - c_R rho(r_i - r_j) - c_T W(P_i, P_j))^2 with c_R = 2, c_T = 0.5, written out in numpy:
+    W2 of the Gaussians for l2, its L1 form for l1, and their per-dimension smooth-L1 for huber_elementwise."""
+    kem = state_agent(["agent=kemertas", "kemertas.model=probabilistic", f"kemertas.distance={distance}",
+                       "kemertas.c_r=2.0", "kemertas.c_t=0.5"]).objectives[0]
+    g = torch.Generator().manual_seed(3)
+    z, reward = torch.randn(16, 16, generator=g), torch.rand(16, 1, generator=g) * 3
+    mu, sigma = torch.randn(16, 16, generator=g), torch.rand(16, 16, generator=g) + 0.1
+    perm = pair_permutation(16, generator=torch.Generator().manual_seed(0))
+    loss = kem.bisim_loss(z, reward, mu, sigma, perm)[0].item()
+
+    z, r, mu, sigma = (t.double().numpy() for t in (z, reward, mu, sigma))
+    j = perm.numpy()
+    huber = lambda x: np.where(np.abs(x) < 1, 0.5 * x**2, np.abs(x) - 0.5)  # noqa: E731
+    if distance == "l2":
+        d = np.sqrt(((z - z[j]) ** 2).sum(-1))
+        w = np.sqrt(((mu - mu[j]) ** 2).sum(-1) + ((sigma - sigma[j]) ** 2).sum(-1))
+        target = 2.0 * np.abs(r - r[j])[:, 0] + 0.5 * w
+    elif distance == "l1":
+        d = np.abs(z - z[j]).sum(-1)
+        w = np.sqrt(np.abs(mu - mu[j]).sum(-1) ** 2 + np.abs(sigma - sigma[j]).sum(-1) ** 2)
+        target = 2.0 * np.abs(r - r[j])[:, 0] + 0.5 * w
+    else:  # per dimension, the reward's smooth-L1 broadcast over the dimensions
+        d = huber(z - z[j])
+        target = 2.0 * huber(r - r[j]) + 0.5 * (huber(mu - mu[j]) + huber(sigma - sigma[j]))
+    assert np.abs(r - r[j]).max() > 1  # both branches of the smooth-L1 are met
+    assert loss == pytest.approx(((d - target) ** 2).mean(), rel=1e-5)
+
+
 @pytest.mark.parametrize("model", ["deterministic", "probabilistic"])
 def test_their_huber_transition_distance(model):
     kem = state_agent(["agent=kemertas", f"kemertas.model={model}"]).objectives[0]
