@@ -20,3 +20,28 @@ def test_latent_models():
     assert mu.shape == (32, 50) and torch.equal(sigma, torch.zeros_like(mu))
     mu, sigma = LatentModel(50, 6, probabilistic=True)(z, a)
     assert ((sigma >= SIGMA_MIN) & (sigma <= SIGMA_MAX)).all() and sigma.std() > 0
+
+
+def test_the_latent_model_is_dbcs_layers_written_out():
+    """Linear -> LayerNorm -> ReLU -> Linear for the mean; sigma = 1e-4 + (10 - 1e-4) sigmoid(Linear) (DBC's
+    ProbabilisticTransitionModel), on the concatenation [z, a]."""
+    torch.manual_seed(1)
+    model = LatentModel(8, 2, hidden_dim=16, probabilistic=True)
+    with torch.no_grad():  # a LayerNorm with its own scale and shift, so that they are read
+        model.trunk[1].weight.uniform_(0.5, 1.5)
+        model.trunk[1].bias.uniform_(-0.5, 0.5)
+    z, a = torch.randn(5, 8), torch.rand(5, 2) * 2 - 1
+    mu, sigma = model(z, a)
+
+    def linear(layer, x):
+        return x @ layer.weight.T.double() + layer.bias.double()
+
+    x = torch.cat([z, a], -1).double()
+    pre = linear(model.trunk[0], x)
+    normed = (pre - pre.mean(-1, keepdim=True)) / torch.sqrt(pre.var(-1, unbiased=False, keepdim=True) + 1e-5)
+    hidden = torch.relu(normed * model.trunk[1].weight.double() + model.trunk[1].bias.double())
+    assert (hidden == 0).any() and (hidden > 0).any()
+    torch.testing.assert_close(mu.double(), linear(model.mu, hidden), rtol=1e-5, atol=1e-6)
+    expected_sigma = 1e-4 + (10 - 1e-4) / (1 + torch.exp(-linear(model.sigma, hidden)))
+    torch.testing.assert_close(sigma.double(), expected_sigma, rtol=1e-5, atol=1e-6)
+    assert SIGMA_MIN == 1e-4 and SIGMA_MAX == 10.0
