@@ -99,6 +99,32 @@ def test_the_burst_of_updates_after_the_seed_phase():
     assert sac_agent(["sac.burst=false"]).updates_at(1000, 1000, 1) == 1
 
 
+def test_the_actor_and_temperature_losses_by_hand():
+    """L_pi = mean(sg(alpha) log pi(a|z) - min Q(z, a)), L_alpha = mean(alpha (-sg log pi - H)), H = -|A|, with
+    a = tanh(u), u = mu + sigma xi, and log pi of the pendulum's torque (scale 2) with their capped correction."""
+    agent = sac_agent(["sac.init_temperature=0.3"])
+    twin = copy.deepcopy(agent)
+    z = agent.encoder(batch().obs).detach()
+    torch.manual_seed(9)
+    metrics = agent.update_actor_and_alpha(z)
+    torch.manual_seed(9)
+    with torch.no_grad():
+        dist = twin.actor(z)
+        xi = torch.randn_like(dist.mean)
+        mean, log_std = dist.mean.double(), dist.log_std.double()
+        u = mean + xi.double() * log_std.exp()
+        gaussian = -0.5 * xi.double() ** 2 - log_std - 0.5 * math.log(2 * math.pi)
+        log_pi = (gaussian - torch.log(torch.relu(1 - torch.tanh(u) ** 2) + 1e-6) - math.log(2.0)).sum(-1)
+        q1, q2 = twin.critic(z, torch.tanh(u).float())
+        actor_loss = (0.3 * log_pi - torch.minimum(q1, q2).double()[:, 0]).mean()
+        alpha_loss = (0.3 * (-log_pi + 1.0)).mean()
+    assert metrics["actor_logprob"].item() == pytest.approx(log_pi.mean().item(), rel=1e-5)
+    assert metrics["actor_loss"].item() == pytest.approx(actor_loss.item(), rel=1e-5)
+    assert metrics["alpha_loss"].item() == pytest.approx(alpha_loss.item(), rel=1e-5)
+    # alpha's gradient is mean(-log pi - H): the temperature moved against its sign
+    assert (agent.alpha.item() - 0.3) * (-log_pi.mean().item() + 1.0) < 0
+
+
 def test_the_temperature_moves_towards_the_target_entropy():
     agent = sac_agent(["sac.init_temperature=1.0"])
     # log pi > -H_target = 1 (a narrow policy) raises alpha; a wide one lowers it.
