@@ -113,9 +113,13 @@ def test_the_coefficients_softmax_and_their_gradient_by_hand():
     assert raw.grad.tolist() == pytest.approx([j * (dc0 - dc1), j * (dc1 - dc0)])
 
 
-def test_the_objectives_loss_term_by_term_against_numpy():
-    agent = make()
+@pytest.mark.parametrize("switch", [None, "revbis.reward_pairing=paired", "revbis.normalize=false",
+                                    "revbis.state_projection=linear_ln_tanh", "revbis.reward_gap=abs"])
+def test_the_objectives_loss_term_by_term_against_numpy(switch):
+    agent = make([switch] if switch else [])
     objective, data = agent.objectives[0], batch()
+    paired, normalize = switch == "revbis.reward_pairing=paired", switch != "revbis.normalize=false"
+    norm = unit if normalize else (lambda x: x)  # noqa: E731
     with torch.no_grad():
         objective.raw_c.copy_(torch.tensor([0.3, -0.2]))  # coefficients away from (1/2, 1/2)
     torch.manual_seed(4)
@@ -126,21 +130,33 @@ def test_the_objectives_loss_term_by_term_against_numpy():
         h, h_next = numpy(agent.encoder(data.obs)), numpy(agent.encoder(data.next_obs))
         a_enc = numpy(agent.critic.action_encoder(data.action))
     w, b = numpy(objective.proj_s[0].weight), numpy(objective.proj_s[0].bias)
-    z, z_next = unit(h @ w.T + b), unit(h_next @ w.T + b)  # only the Linear of proj_s, then N
+
+    def project(x):  # only the Linear of proj_s (theirs), or the whole Linear -> LayerNorm -> tanh; then N
+        y = x @ w.T + b
+        if switch == "revbis.state_projection=linear_ln_tanh":
+            y = (y - y.mean(-1, keepdims=True)) / np.sqrt(y.var(-1, keepdims=True) + 1e-5)
+            y = np.tanh(y * numpy(objective.proj_s[1].weight) + numpy(objective.proj_s[1].bias))
+        return norm(y)
+
+    z, z_next = project(h), project(h_next)
 
     def p(x):
         w1, b1 = numpy(objective.proj_sa[0].weight), numpy(objective.proj_sa[0].bias)
         w2, b2 = numpy(objective.proj_sa[2].weight), numpy(objective.proj_sa[2].bias)
-        return unit(np.maximum(x @ w1.T + b1, 0) @ w2.T + b2)
+        return norm(np.maximum(x @ w1.T + b1, 0) @ w2.T + b2)
 
     u = p(np.concatenate([z, a_enc], -1))
     d = u_by_hand(u, u[perm])  # u_i against u_perm(i): the same projection of the permuted rows
     n = u_by_hand(z_next, z_next[perm])
     r = numpy(data.reward[:, 0])
-    g = huber(r - r[perm])
+    g = np.abs(r - r[perm]) if switch == "revbis.reward_gap=abs" else huber(r - r[perm])
     c = np.exp([0.3, -0.2]) / np.exp([0.3, -0.2]).sum()
-    target = c[0] * g[:, None] + c[1] * n[None, :]
-    by_hand = ((target - d[None, :]) ** 2).mean()
+    if paired:  # each pair's own gap: T_i = c_0 g_i + c_1 n_i
+        target = c[0] * g + c[1] * n
+        by_hand = ((target - d) ** 2).mean()
+    else:  # every pair's gap against every pair's distance: T_ki = c_0 g_k + c_1 n_i
+        target = c[0] * g[:, None] + c[1] * n[None, :]
+        by_hand = ((target - d[None, :]) ** 2).mean()
     assert metrics["revbis_distance"].item() == pytest.approx(d.mean(), rel=1e-5)
     assert metrics["revbis_next_distance"].item() == pytest.approx(n.mean(), rel=1e-5)
     assert metrics["revbis_reward_gap"].item() == pytest.approx(g.mean(), rel=1e-5)
