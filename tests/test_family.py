@@ -180,19 +180,25 @@ def test_rap_loss_by_hand_and_its_state_reward_model_trains():
         assert has_grad(module)
 
 
-def test_deepmdp_losses_by_hand():
-    agent = make("deepmdp")
+@pytest.mark.parametrize("overrides", [[], ["deepmdp.model=deterministic", "deepmdp.coef=0.3"]])
+def test_deepmdp_losses_by_hand(overrides):
+    agent = make("deepmdp", overrides)
     objective, data = agent.objectives[0], batch()
+    coef, probabilistic = (0.3, False) if overrides else (1.0, True)
+    assert objective.coef == coef and objective.model.probabilistic == probabilistic
     loss, metrics = objective.loss(agent, encode(agent, data), data, 10_000)
     with torch.no_grad():
         z = objective.latent(encode(agent, data))
         mu, sigma = (numpy(t) for t in objective.model(z, data.action))
         nxt = numpy(objective.latent.frozen(agent, data.window_obs[:, 0]))
         predicted = numpy(objective.reward_decoder(torch.cat([z, data.action], -1))[:, 0])
-    nll = (0.5 * ((mu - nxt) / sigma) ** 2 + np.log(sigma)).mean()
+    if probabilistic:
+        transition = (0.5 * ((mu - nxt) / sigma) ** 2 + np.log(sigma)).mean()
+    else:  # sigma = 1: half the squared error, as DBC's deterministic model
+        transition = 0.5 * ((mu - nxt) ** 2).mean()
     mse = ((predicted - numpy(data.window_reward[:, 0])) ** 2).mean()
-    assert metrics["deepmdp_transition_loss"].item() == pytest.approx(nll, rel=1e-4)
+    assert metrics["deepmdp_transition_loss"].item() == pytest.approx(transition, rel=1e-4)
     assert metrics["deepmdp_reward_loss"].item() == pytest.approx(mse, rel=1e-4)
-    assert loss.item() == pytest.approx(nll + mse, rel=1e-4)
+    assert loss.item() == pytest.approx(coef * (transition + mse), rel=1e-4)
     loss.backward()
     assert has_grad(agent.encoder) and has_grad(objective.model) and not has_grad(agent.actor)
