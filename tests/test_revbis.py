@@ -301,6 +301,19 @@ def test_its_step_comes_after_the_actors_and_the_target_on_fresh_shifts(monkeypa
     assert len(shifts) == 4  # the critic's obs and next obs, then the metric's own two
 
 
+def test_on_sac_its_step_comes_after_the_actors_the_temperatures_and_the_targets(monkeypatch):
+    agent = make(backbone="sac")
+    assert agent.objectives[0].encoder_step == "last" and agent.num_updates == 0  # an update that steps them all
+    events = []
+    for name in ("critic_opt", "actor_opt", "alpha_opt", "representation_opt"):
+        getattr(agent, name).register_step_post_hook(lambda *a, name=name: events.append(name[:-4]))
+    real_targets, real_loss = agent.soft_update_targets, agent.objectives[0].loss
+    monkeypatch.setattr(agent, "soft_update_targets", lambda: (events.append("targets"), real_targets()))
+    monkeypatch.setattr(agent.objectives[0], "loss", lambda *a: (events.append("metric loss"), real_loss(*a))[1])
+    agent.update(batch(), 10_000)
+    assert events == ["critic", "actor", "alpha", "targets", "metric loss", "representation"]
+
+
 def test_the_probes_read_its_state_latent():
     agent = make(backbone="sac")
     data = batch()
