@@ -64,6 +64,24 @@ def test_a_loaded_agent_acts_as_the_checkpointed_one(tmp_path):
     assert policy.config.agent.name == "srl"
 
 
+@pytest.mark.slow
+def test_kept_weights_load_by_the_name_the_run_gave_them_from_any_folder(tmp_path, monkeypatch):
+    run = srl.train(agent="srl", seed=1, runs_dir=tmp_path / "runs", keep_weights_every_frames=200, **TINY)
+    kept = sorted(path.name for path in (run.path / "weights").iterdir())
+    assert kept[0] == "frame_000000000.pt" and all(len(name) == len("frame_000000000.pt") for name in kept)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # the relative name is the run's, not the notebook's folder's
+    first = srl.load(run.path, weights=f"weights/{kept[0]}")
+    same = srl.load(run.path, weights=run.path / "weights" / kept[0])
+    final = srl.load(run.path)
+    obs = np.random.default_rng(0).normal(size=4).astype(np.float32)
+    np.testing.assert_array_equal(first.act(obs), same.act(obs))
+    assert not np.array_equal(first.act(obs), final.act(obs))  # frame 0's untrained weights, not the checkpoint's
+    with pytest.raises(UserError, match=f"no weights file weights/frame_200.pt .*{kept[1]}"):
+        srl.load(run.path, weights="weights/frame_200.pt")
+
+
 def test_srl_train_is_a_function_with_a_signature_and_hints():
     import srl.training.trainer  # noqa: F401  (the loop's package, imported, shadows nothing)
 

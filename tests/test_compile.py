@@ -166,8 +166,11 @@ def test_checkpoints_move_between_eager_and_compiled_agents():
             assert float(p["step"]) == float(q["step"]) and torch.equal(p["exp_avg"], q["exp_avg"])
 
 
-@pytest.mark.parametrize("overrides", [["agent=drm"], ["backbone=sac"], ["backbone=sac", "agent=srl"]])
+@pytest.mark.parametrize("overrides", [["agent=drm"], ["agent=mico"], ["agent=revbis"], ["backbone=sac"],
+                                       ["backbone=sac", "agent=srl"]])
 def test_compile_refuses_the_mechanism_and_the_sac_backbone_in_one_sentence(overrides):
     with pytest.raises(UserError, match="compile=false") as error:
         load_config([*overrides, "compile=true"])
     assert str(error.value).count(". ") == 0
+    if overrides[0] in ("agent=mico", "agent=revbis"):  # an objective is not called a mechanism with hooks
+        assert "host-side" not in str(error.value) and "kemertas" in str(error.value)

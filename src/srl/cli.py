@@ -80,7 +80,7 @@ def main(argv=None):
                        "a probe.json that srl probe wrote adds its rows unprobed (slices probed apart, one table)")
     probe.add_argument("--states", type=int, default=1000, help="probe states per task, pooled over its runs "
                        "(default 1000)")
-    probe.add_argument("--over-training", action="store_true", help="probe every weights/frame_<k>.pt the runs kept "
+    probe.add_argument("--over-training", action="store_true", help="probe every weights/frame_<frame>.pt the runs kept "
                        "(keep_weights_every_frames) and draw the figures over training")
     probe.add_argument("--pool", choices=("policies", "uniform"), default="policies",
                        help="the probe states: visited by the runs' own policies, pooled (default), or by held "

@@ -207,8 +207,11 @@ def _validate_method(cfg, method):
         raise UserError(f"agent={method.name} runs on the {' and '.join(method.backbones)} backbone only: drop "
                         f"backbone={cfg.backbone.name}")
     if cfg.compile and not method.compiles:
-        raise UserError(f"compile=true covers the DrQ-v2 backbone and its objectives, not agent={method.name}'s "
-                        f"mechanism (host-side hooks): pass compile=false with agent={method.name}")
+        checked = ", ".join(sorted(name for name, each in methods().items() if each.compiles and name != "none"))
+        what = ("mechanism (host-side hooks)" if method.mechanism
+                else f"objective (compiled runs are checked against eager for {checked} only)")
+        raise UserError(f"compile=true covers the DrQ-v2 backbone and some of its objectives, not agent={method.name}'s "
+                        f"{what}: pass compile=false with agent={method.name}")
     if cfg.backbone.name == "sac" and cfg.proprio:
         raise UserError("the SAC backbone fuses no proprioception: pass proprio=false with backbone=sac")
     resolve_extras(cfg, method)

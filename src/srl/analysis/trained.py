@@ -41,12 +41,22 @@ def load_trained(run_dir, weights=None, env=True):
     evaluation environment unless ``env=False``."""
     run_dir = Path(run_dir)
     config_path = run_dir / "config.yaml"
-    state_path = Path(weights) if weights is not None else run_dir / "checkpoint.pt"
     if not config_path.is_file():
         raise UserError(f"{run_dir} is not a run directory (it has no config.yaml): pass a runs/.../seed<k> folder")
-    if not state_path.is_file():
-        raise UserError(f"{run_dir} has no checkpoint.pt (the run has not finished, or ran with "
-                        "save_checkpoint=false): finish the run, or pass another one")
+    if weights is None:
+        state_path = run_dir / "checkpoint.pt"
+        if not state_path.is_file():
+            raise UserError(f"{run_dir} has no checkpoint.pt (the run has not finished, or ran with "
+                            "save_checkpoint=false): finish the run, or pass another one")
+    else:
+        # weights="weights/frame_000004000.pt" reads as the run's own file unless it names one from here
+        state_path = Path(weights)
+        if not state_path.is_file() and not state_path.is_absolute() and (run_dir / state_path).is_file():
+            state_path = run_dir / state_path
+        if not state_path.is_file():
+            kept = sorted(path.name for path in (run_dir / "weights").glob("frame_*.pt"))
+            raise UserError(f"no weights file {weights} in {run_dir} or here: pass one the run kept "
+                            f"({', '.join(kept) if kept else 'it kept none; see keep_weights_every_frames'})")
     saved = upgrade(OmegaConf.to_container(OmegaConf.load(config_path)))  # an older srl's keys, in today's
     cfg = OmegaConf.merge(OmegaConf.structured(schema()), saved)
     validate(cfg)
