@@ -16,7 +16,7 @@ from srl.schema import key, reference, section
 
 @dataclass
 class AgentConfig:
-    name: str = key("drqv2", "the method: agent=<name> picks conf/agent/<name>.yaml, which sets it")
+    name: str = key("drqv2", "the method: agent=<name> picks its registered record (srl/agents/registry.py) and the run keys its preset sets")
 
 
 @dataclass

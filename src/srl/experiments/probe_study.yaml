@@ -1,8 +1,8 @@
 description: >-
   What the representations learn, measured by `srl probe`: the behavioural-metric family and the backbone alone on
   the sparse Gym tasks with N_m = 1, 2, 3, in the setting of the README's Figure 12 at CPU scale (the SAC backbone,
-  8k / 12k steps, batch 128, hidden 256), 3 seeds, seeds first, weights kept every 2k steps: 144 runs, about
-  8 h on 2 cores; `--only seed=1 --only setting=cartpole` and so on runs it a slice at a time (24 runs, 75 to 80 min). Then `srl probe runs/probe_study` and `srl probe runs/probe_study --over-training`.
+  8k / 12k steps, batch 128, hidden 256), 3 seeds, seeds first, weights kept every 2k steps: 144 runs of the 8 methods, about
+  8 h on 2 cores, and RevBis' 18 (162 in all); `--only seed=1 --only setting=cartpole` and so on runs it a slice at a time (24 runs, 75 to 80 min). Then `srl probe runs/probe_study` and `srl probe runs/probe_study --over-training`.
   RevBis (agent=revbis, the grid's batch of 128 over its preset's 1024) came after the 144: its slice beside SAC alone, SRL
   and Kemertas et al. on one pool of states is --only noise_dims=2 --only agent=drqv2,srl,kemertas,revbis (24 runs).
 axes:
