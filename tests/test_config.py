@@ -116,7 +116,7 @@ def test_a_bad_key_or_value_says_what_hydras_whole_composition_says(bad):
     (["drm.min_perturb_factor=0.9", "drm.max_perturb_factor=0.5"], "exceeds drm.max_perturb_factor"),
     (["extras.ir_weight=-1"], "extras.ir_weight"),
     (["kemertas.ir_weight=2"], "now extras.ir_weight"),
-    (["agent=mico", "extras.ir=true", "extras.ir_weight=1"], "needs an objective with a latent model"),
+    (["agent=mico", "extras.ir=true", "extras.ir_weight=1"], "read by dbc, kemertas, srl only"),
     (["agent=srl", "extras.id=true"], "extras.id_weight=0 adds nothing"),
     (["backbone=sac", "task=gym/continuous_cartpole", "stddev_schedule=linear(1.0,0.1,500)"],
      "acts on the DrQ-v2 backbone only"),

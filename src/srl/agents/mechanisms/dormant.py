@@ -5,8 +5,9 @@ hook-based monitor, so that the DrM mechanism of the backbone can be written nex
     beta    = sum_l #{i : m_i^l < tau_dorm mean_k m_k^l} / sum_l N_l          tau_dorm = 0.025, pooled over layers
     alpha   = clip(1 - rate beta, alpha_min, alpha_max)                         perturbation factor
     theta  <- alpha theta + (1 - alpha) theta_fresh                             Linear layers only
-    sigma(beta)  = 1 / (1 + exp(-kappa (beta - beta*)))                         dormant-guided exploration std
-                                                                                (DrM scales it by 0.8 on DMC)
+    sigma(beta)  = c / (1 + exp(-kappa (beta - beta*)))                         dormant-guided exploration std
+                                                                                (c = 1 as DrM's code at HEAD; its first
+                                                                                commit had 0.8 on DMC: decision 34)
     lambda(beta) = lambda* / (1 + exp(kappa_lambda (beta - beta*)))             weight of V in the critic target
     L_V     = mean( |tau_e - 1[u > 0]| u^2 ),  u = V(sg h) - min_k Q_k(sg h, a)   expectile regression
 

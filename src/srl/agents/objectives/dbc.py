@@ -5,7 +5,8 @@ Per update, with pairs (i, j = perm[i]), immediate rewards r (not the n-step ret
     (mu, sigma) = P(z, a_t);  z' = sg(z(s_{t+1}))
     L_T = mean[ 1/2 ((mu - z') / sigma)^2 + log sigma ]        (sigma = 1 for a deterministic model: 1/2 MSE)
     L_R = (R(mu + sigma xi) - r)^2
-    L_bisim = mean( d(z_i, z_j) - |r_i - r_j| - gamma W2(P(.|sg z_i, a_i), P(.|sg z_j, a_j)) )^2
+    L_bisim = mean( d(z_i, z_j) - rho(r_i - r_j) - gamma W2(P(.|sg z_i, a_i), P(.|sg z_j, a_j)) )^2
+                                                            (rho: smooth-L1 by default, |.| with dbc.distance=l1 or l2)
     L = coef L_bisim + L_T + L_R                                (all three train the encoder, as in DBC)
 
 DBC's distances are element-wise smooth-L1 (B x 50) with the per-dimension W2 sqrt((mu_i - mu_j)^2 +

@@ -48,8 +48,11 @@ def resolve(cfg, method):
         if extras[switch] is None:
             extras[switch] = bool(method.extras_default and extras[weight] > 0)
         elif extras[switch] and not method.takes_extras:
-            raise UserError(f"extras.{switch}=true needs an objective with a latent model, which agent={method.name} "
-                            "has not: use agent=srl, dbc or kemertas, or drop it")
+            from srl.agents.registry import methods  # the registry imports this module's section
+
+            taking = ", ".join(sorted(name for name, each in methods().items() if each.takes_extras))
+            raise UserError(f"extras.{switch}=true is read by {taking} only, not agent={method.name}: use one of "
+                            "them, or drop it")
         elif extras[switch] and extras[weight] <= 0:
             raise UserError(f"extras.{switch}=true with extras.{weight}=0 adds nothing: set extras.{weight} (the gym "
                             "presets set their per-task weight)")
