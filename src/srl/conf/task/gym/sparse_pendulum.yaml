@@ -12,7 +12,7 @@ eval_every_frames: 1000  # their scripts: every 5 episodes of 200 steps
 num_eval_episodes: 10  # their pendulum scripts
 batch_size: 512  # their train.py and scripts
 replay_buffer_size: 50000  # their train.py and scripts
-# For the DrQ-v2 backbone only (backbone=sac nulls it: SAC's policy learns its own std; docs/decisions.md#d45):
+# For the DrQ-v2 backbone only (backbone=sac nulls it: SAC's policy learns its own std; docs/decisions.md#d46):
 # DrQ-v2's noise decays over 20% of the run, near its 'medium' preset's 16%.
 stddev_schedule: 'linear(1.0,0.1,20000)'
 kemertas:  # their configuration for this task (their scripts; docs/decisions.md#d25: normed + IR + ID); agent=kemertas only
