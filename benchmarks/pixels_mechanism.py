@@ -16,7 +16,10 @@ run's config.yaml, eval.csv and train.csv there (``runs/`` is not kept between s
 
 ``table``: per grid row and frame, each figure's mean over seeds with its exact 95% percentile-bootstrap interval
 and each seed's value; then the differences that answer the page's questions at the last frame, each with
-``srl.analysis.stats.compare``'s figures and verdict.
+``srl.analysis.stats.compare``'s figures and verdict. Every row of a seed starts from the same weights (the seed
+builds the networks before anything row-specific), so the frame-0 rows give the seed's initial figures; the last
+table asks the same questions of each run's change since them, which takes the initialisation's share of the
+between-seed spread out of the comparison.
 """
 
 import argparse
@@ -95,8 +98,60 @@ def figure(row, part, metric):
     return None if row[part].get(metric) is None else float(row[part][metric])
 
 
+def initial(cells):
+    """{seed: frame-0 row}: the seed's initial weights, the same for every grid row of it up to the probe's float
+    noise between sittings (about 1e-6); rows further apart are refused."""
+    seeds = {}
+    for (row, frame), by_seed in sorted(cells.items()):
+        if frame != 0:
+            continue
+        for seed, r in by_seed.items():
+            first = seeds.setdefault(seed, r)
+            for part, metric, name in FIGURES:
+                a, b = figure(first, part, metric), figure(r, part, metric)
+                if (a is None) != (b is None) or (a is not None and not np.isclose(a, b, rtol=1e-4, atol=1e-6)):
+                    raise SystemExit(f"seed {seed}: {first['row']} and {row} start from other weights ({name} "
+                                     f"{a} against {b}): their rows are not of one seed's grid")
+    return seeds
+
+
+def question_rows(cells, last, change_from=None):
+    """A table line per question at the last frame: the figures themselves, or each run's change since its seed's
+    initial weights (change_from: {seed: frame-0 row})."""
+    lines = []
+    for question, (part, metric), row, other in QUESTIONS:
+        sides = []
+        for name in (row, other):
+            by_seed = cells.get((name, last), {})
+            values = []
+            for seed, r in sorted(by_seed.items()):
+                v = figure(r, part, metric)
+                if change_from is not None:
+                    start = change_from.get(seed)
+                    v = None if v is None or start is None or figure(start, part, metric) is None else \
+                        v - figure(start, part, metric)
+                if v is not None:
+                    values.append(v)
+            sides.append(values)
+        ours, theirs = sides
+        name = f"{'z' if part == 'latent' else 'h'} {metric}: {row} - {other}"
+        if min(len(ours), len(theirs)) < 2:
+            seen = "one seed on a side: not compared" if ours and theirs else "not yet run"
+            lines.append(f"| {question} | {name} | - | {len(ours)} / {len(theirs)} | - | - | - | {seen} |")
+            continue
+        c = compare(ours, theirs)
+        lines.append(f"| {question} | {name} | {c.difference:+.3f} | {len(ours)} / {len(theirs)} | "
+                     f"[{c.bootstrap[0]:+.3f}, {c.bootstrap[1]:+.3f}] | [{c.welch[0]:+.3f}, {c.welch[1]:+.3f}] | "
+                     f"{c.p:.2g} | {c.verdict()} |")
+    return lines
+
+
+QUESTION_HEAD = ["| question | figure | difference | seeds | bootstrap 95% | Welch 95% | p | verdict |", "|---" * 8 + "|"]
+
+
 def table(paths):
     cells = read(paths)
+    starts = initial(cells)
     frames = sorted({frame for _, frame in cells if frame > 0})
     lines = ["Each figure's mean over seeds with its 95% percentile-bootstrap interval (exact; srl.analysis.stats) "
              "and each seed's value, at each frame the weights were kept; z is the objective's latent (the critic "
@@ -127,27 +182,24 @@ def table(paths):
             lines.append("| " + " | ".join(cells_text) + " |")
     last = frames[-1] if frames else None
     lines += ["", f"The questions, at {frames_text(last) if last else '-'} frames: the difference of means. "
-              + method_line(),
-              "", "| question | figure | difference | seeds | bootstrap 95% | Welch 95% | p | verdict |",
-              "|---" * 8 + "|"]
-    for question, (part, metric), row, other in QUESTIONS:
-        a, b = cells.get((row, last), {}), cells.get((other, last), {})
-        ours = [v for v in (figure(r, part, metric) for r in a.values()) if v is not None]
-        theirs = [v for v in (figure(r, part, metric) for r in b.values()) if v is not None]
-        name = f"{'z' if part == 'latent' else 'h'} {metric}: {row} - {other}"
-        if min(len(ours), len(theirs)) < 2:
-            seen = "one seed on a side: not compared" if ours and theirs else "not yet run"
-            lines.append(f"| {question} | {name} | - | {len(ours)} / {len(theirs)} | - | - | - | {seen} |")
-            continue
-        c = compare(ours, theirs)
-        lines.append(f"| {question} | {name} | {c.difference:+.3f} | {len(ours)} / {len(theirs)} | "
-                     f"[{c.bootstrap[0]:+.3f}, {c.bootstrap[1]:+.3f}] | [{c.welch[0]:+.3f}, {c.welch[1]:+.3f}] | "
-                     f"{c.p:.2g} | {c.verdict()} |")
+              + method_line(), "", *QUESTION_HEAD, *question_rows(cells, last)]
+    if starts:
+        lines += ["", "The seeds' initial weights (frame 0, the same for every row of a seed): each seed's value.", "",
+                  "| seed | " + " | ".join(name for *_, name in FIGURES) + " |", "|---" * (len(FIGURES) + 1) + "|"]
+        for seed, r in sorted(starts.items()):
+            values = [figure(r, part, metric) for part, metric, _ in FIGURES]
+            lines.append(f"| {seed} | " + " | ".join("-" if v is None else
+                                                     f"{v:.{1 if m == 'effective_rank' else 3}f}"
+                                                     for v, (_, m, _) in zip(values, FIGURES)) + " |")
+        lines += ["", f"The same questions on each run's change from its seed's initial weights to "
+                  f"{frames_text(last) if last else '-'} frames (the figure there minus the figure at frame 0).", "",
+                  *QUESTION_HEAD, *question_rows(cells, last, change_from=starts)]
     return "\n".join(lines) + "\n"
 
 
 def curves(paths, out):
-    """A grid of panels, one per figure, each row's mean over seeds against frames (each seed faintly)."""
+    """A grid of panels, one per figure, each row's mean over its seeds against frames from 0 (each seed faintly;
+    rows with other seeds run are means over other seeds, which the faint lines show)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -159,7 +211,8 @@ def curves(paths, out):
     fig, axes = plt.subplots(rows_of_panels, columns, figsize=(3.4 * columns, 2.7 * rows_of_panels), squeeze=False)
     for ax, (part, metric, name) in zip(axes.flat, FIGURES):
         for k, row in enumerate(ROWS):
-            here = sorted((frame, by_seed) for (r, frame), by_seed in cells.items() if r == row and frame > 0)
+            # frame 0 too: every row of a seed starts there, so a panel shows where each run came from
+            here = sorted((frame, by_seed) for (r, frame), by_seed in cells.items() if r == row)
             if not here:
                 continue
             seeds = sorted({s for _, by_seed in here for s in by_seed})
@@ -173,7 +226,7 @@ def curves(paths, out):
             if means:
                 ax.plot(*zip(*means), color=f"C{k}", lw=2, marker="o", ms=3, label=row)
         ax.set_title(name, fontsize="small")
-        ax.set_xlabel("frames", fontsize="small")
+        ax.set_xlabel("frames (0: the seed's initial weights)", fontsize="small")
     for ax in list(axes.flat)[len(FIGURES):]:
         ax.axis("off")
     handles, labels = axes.flat[0].get_legend_handles_labels()
