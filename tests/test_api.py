@@ -82,6 +82,34 @@ def test_kept_weights_load_by_the_name_the_run_gave_them_from_any_folder(tmp_pat
         srl.load(run.path, weights="weights/frame_200.pt")
 
 
+def test_a_kept_weights_name_reads_the_runs_own_file_before_one_from_here(tmp_path, monkeypatch):
+    from omegaconf import OmegaConf
+
+    import srl.analysis.trained as trained
+
+    run, elsewhere = tmp_path / "run", tmp_path / "elsewhere"
+    for folder in (run, elsewhere):
+        (folder / "weights").mkdir(parents=True)
+    OmegaConf.save(load_config(["task=gym/continuous_cartpole", "backbone=sac", "hidden_dim=16", "feature_dim=8"]),
+                   run / "config.yaml")
+    for folder in (run, elsewhere):  # the notebook's folder holds a file of the same name (another run's, say)
+        (folder / "weights" / "frame_000000200.pt").write_bytes(b"")
+    monkeypatch.chdir(elsewhere)
+    read = []
+
+    def load(path):
+        read.append(Path(path).resolve())
+        raise UserError("read")
+
+    monkeypatch.setattr(trained.checkpoint, "load", load)
+    with pytest.raises(UserError, match="read"):
+        srl.load(run, weights="weights/frame_000000200.pt")
+    assert read == [(run / "weights" / "frame_000000200.pt").resolve()]
+    # a missing one names the kept files as they are passed, so that the one named reads
+    with pytest.raises(UserError, match=r"\(weights/frame_000000200\.pt\)$"):
+        srl.load(run, weights="weights/frame_200.pt")
+
+
 def test_srl_train_is_a_function_with_a_signature_and_hints():
     import srl.training.trainer  # noqa: F401  (the loop's package, imported, shadows nothing)
 

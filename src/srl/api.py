@@ -131,7 +131,7 @@ def train(agent: str | None = None, task: str | None = None, seed: int | None = 
 def load(run_dir: str | os.PathLike, weights: str | os.PathLike | None = None) -> Policy:
     """The policy of a finished run: its agent from ``checkpoint.pt``, or from ``weights`` (a file of the run's
     ``weights/``, as ``keep_weights_every_frames`` kept them: ``"weights/frame_000004000.pt"``, read inside the run
-directory unless it names a file from here), on the CPU. See :class:`srl.policy.Policy` for the
+    directory first, else as a path from here), on the CPU. See :class:`srl.policy.Policy` for the
     observations it takes."""
     from srl.analysis.trained import load_trained
 

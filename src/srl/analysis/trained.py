@@ -49,12 +49,13 @@ def load_trained(run_dir, weights=None, env=True):
             raise UserError(f"{run_dir} has no checkpoint.pt (the run has not finished, or ran with "
                             "save_checkpoint=false): finish the run, or pass another one")
     else:
-        # weights="weights/frame_000004000.pt" reads as the run's own file unless it names one from here
+        # weights="weights/frame_000004000.pt" reads as the run's own file (before one of that name from here,
+        # which may be another run's), else as a file from here
         state_path = Path(weights)
-        if not state_path.is_file() and not state_path.is_absolute() and (run_dir / state_path).is_file():
+        if not state_path.is_absolute() and (run_dir / state_path).is_file():
             state_path = run_dir / state_path
         if not state_path.is_file():
-            kept = sorted(path.name for path in (run_dir / "weights").glob("frame_*.pt"))
+            kept = sorted(f"weights/{path.name}" for path in (run_dir / "weights").glob("frame_*.pt"))
             raise UserError(f"no weights file {weights} in {run_dir} or here: pass one the run kept "
                             f"({', '.join(kept) if kept else 'it kept none; see keep_weights_every_frames'})")
     saved = upgrade(OmegaConf.to_container(OmegaConf.load(config_path)))  # an older srl's keys, in today's
