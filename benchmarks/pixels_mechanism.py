@@ -17,9 +17,9 @@ run's config.yaml, eval.csv and train.csv there (``runs/`` is not kept between s
 ``table``: per grid row and frame, each figure's mean over seeds with its exact 95% percentile-bootstrap interval
 and each seed's value; then the differences that answer the page's questions at the last frame, each with
 ``srl.analysis.stats.compare``'s figures and verdict. Every row of a seed starts from the same weights (the seed
-builds the networks before anything row-specific), so the frame-0 rows give the seed's initial figures; the last
-table asks the same questions of each run's change since them, which takes the initialisation's share of the
-between-seed spread out of the comparison.
+builds the networks before anything row-specific) and is probed on the same states, so the frame-0 rows give the
+seed's initial figures and the last table asks the same questions seed matched with seed (``compare_paired``):
+what a seed's initial weights give both of its runs cancels in their difference.
 """
 
 import argparse
@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from srl.analysis.runs import find_runs
-from srl.analysis.stats import bootstrap_interval, compare, method_line, protocol_value
+from srl.analysis.stats import bootstrap_interval, compare, compare_paired, method_line, protocol_value
 
 ROWS = ("drqv2", "srl", "srl_coef01", "srl_margin_only", "dbc", "kemertas")
 FIGURES = [("latent", "spread", "spread of z"), ("latent", "effective_rank", "effective rank of z"),
@@ -100,7 +100,7 @@ def figure(row, part, metric):
 
 def initial(cells):
     """{seed: frame-0 row}: the seed's initial weights, the same for every grid row of it up to the probe's float
-    noise between sittings (about 1e-6); rows further apart are refused."""
+    noise between sittings (about 1e-6, a saturated fraction's one unit in 50,000); rows further apart are refused."""
     seeds = {}
     for (row, frame), by_seed in sorted(cells.items()):
         if frame != 0:
@@ -109,44 +109,46 @@ def initial(cells):
             first = seeds.setdefault(seed, r)
             for part, metric, name in FIGURES:
                 a, b = figure(first, part, metric), figure(r, part, metric)
-                if (a is None) != (b is None) or (a is not None and not np.isclose(a, b, rtol=1e-4, atol=1e-6)):
+                # atol: a saturated fraction moves by 1/50,000 (one unit of 50 on 1000 states) between sittings
+                if (a is None) != (b is None) or (a is not None and not np.isclose(a, b, rtol=1e-4, atol=1e-4,
+                                                                                    equal_nan=True)):
                     raise SystemExit(f"seed {seed}: {first['row']} and {row} start from other weights ({name} "
                                      f"{a} against {b}): their rows are not of one seed's grid")
     return seeds
 
 
-def question_rows(cells, last, change_from=None):
-    """A table line per question at the last frame: the figures themselves, or each run's change since its seed's
-    initial weights (change_from: {seed: frame-0 row})."""
+def question_rows(cells, last, paired=False):
+    """A table line per question at the last frame: the two rows' seeds as independent groups (``compare``), or,
+    paired, matched seed by seed on the seeds both rows ran (``compare_paired``: every row of a seed starts from
+    the same weights and is probed on the same states, so a seed's two runs differ only in what trained them,
+    and the difference of their changes since frame 0 is the difference itself)."""
     lines = []
     for question, (part, metric), row, other in QUESTIONS:
-        sides = []
-        for name in (row, other):
-            by_seed = cells.get((name, last), {})
-            values = []
-            for seed, r in sorted(by_seed.items()):
-                v = figure(r, part, metric)
-                if change_from is not None:
-                    start = change_from.get(seed)
-                    v = None if v is None or start is None or figure(start, part, metric) is None else \
-                        v - figure(start, part, metric)
-                if v is not None:
-                    values.append(v)
-            sides.append(values)
-        ours, theirs = sides
+        ours, theirs = ({seed: v for seed, r in sorted(cells.get((name, last), {}).items())
+                         if (v := figure(r, part, metric)) is not None} for name in (row, other))
+        why = "not yet run" if not (ours and theirs) else None
+        if paired:
+            common = sorted(ours.keys() & theirs.keys())
+            ours, theirs = {k: ours[k] for k in common}, {k: theirs[k] for k in common}
+            seen = f"{len(common)} pair{'s' * (len(common) != 1)}"
+            why = why or (None if len(common) > 1 else f"{('no', 'one')[len(common)]} seed in both: not compared")
+        else:
+            seen = f"{len(ours)} / {len(theirs)}"
+            why = why or (None if min(len(ours), len(theirs)) > 1 else "one seed on a side: not compared")
         name = f"{'z' if part == 'latent' else 'h'} {metric}: {row} - {other}"
-        if min(len(ours), len(theirs)) < 2:
-            seen = "one seed on a side: not compared" if ours and theirs else "not yet run"
-            lines.append(f"| {question} | {name} | - | {len(ours)} / {len(theirs)} | - | - | - | {seen} |")
+        if why:
+            lines.append(f"| {question} | {name} | - | {seen} | - | - | - | {why} |")
             continue
-        c = compare(ours, theirs)
-        lines.append(f"| {question} | {name} | {c.difference:+.3f} | {len(ours)} / {len(theirs)} | "
+        c = (compare_paired if paired else compare)(list(ours.values()), list(theirs.values()))
+        lines.append(f"| {question} | {name} | {c.difference:+.3f} | {seen} | "
                      f"[{c.bootstrap[0]:+.3f}, {c.bootstrap[1]:+.3f}] | [{c.welch[0]:+.3f}, {c.welch[1]:+.3f}] | "
                      f"{c.p:.2g} | {c.verdict()} |")
     return lines
 
 
 QUESTION_HEAD = ["| question | figure | difference | seeds | bootstrap 95% | Welch 95% | p | verdict |", "|---" * 8 + "|"]
+PAIRED_HEAD = ["| question | figure | difference | seeds | bootstrap 95% | paired t 95% | sign-flip p | verdict |",
+               "|---" * 8 + "|"]
 
 
 def table(paths):
@@ -191,9 +193,12 @@ def table(paths):
             lines.append(f"| {seed} | " + " | ".join("-" if v is None else
                                                      f"{v:.{1 if m == 'effective_rank' else 3}f}"
                                                      for v, (_, m, _) in zip(values, FIGURES)) + " |")
-        lines += ["", f"The same questions on each run's change from its seed's initial weights to "
-                  f"{frames_text(last) if last else '-'} frames (the figure there minus the figure at frame 0).", "",
-                  *QUESTION_HEAD, *question_rows(cells, last, change_from=starts)]
+        lines += ["", f"The same questions at {frames_text(last) if last else '-'} frames, seed matched with seed on "
+                  "the seeds both rows ran (their initial weights and probe states are the same, so the difference "
+                  "is also that of the two runs' changes since frame 0): the mean per-seed difference, the exact "
+                  "bootstrap of it, the paired t interval and the exact sign-flip p (srl.analysis.stats."
+                  "compare_paired); 5 pairs cannot go below p = 0.0625, so none is called separated by the pages' "
+                  "rule, and the reading is the interval.", "", *PAIRED_HEAD, *question_rows(cells, last, paired=True)]
     return "\n".join(lines) + "\n"
 
 

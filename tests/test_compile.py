@@ -78,7 +78,8 @@ def update(agent, b, step):
 
 
 @pytest.mark.parametrize("name, extra", [("drqv2", []), ("srl", []), ("dbc", []),  # DBC: its own step, after
-                                         ("srl", ["srl.encoder_step=before"])])
+                                         ("srl", ["srl.encoder_step=before"]),
+                                         ("kemertas", [])])  # its defaults: the intrinsic reward, inverse dynamics
 @pytest.mark.slow
 def test_the_compiled_update_agrees_with_the_eager_one(name, extra):
     schedule = ["stddev_schedule=linear(1.0,0.1,20)", *extra]  # the std changes at every update

@@ -9,8 +9,8 @@ import pytest
 from scipy import stats as scipy_stats
 
 from srl.analysis.runs import find_runs
-from srl.analysis.stats import (bootstrap_interval, compare, equivalent, permutation_p, protocol_value,
-                                score_matrices, welch_interval)
+from srl.analysis.stats import (bootstrap_interval, compare, compare_paired, equivalent, paired_t_interval,
+                                permutation_p, protocol_value, score_matrices, sign_flip_p, welch_interval)
 from srl.analysis.table import build
 from srl.errors import UserError
 from test_results import write_run
@@ -73,6 +73,38 @@ def test_three_seeds_a_side_are_never_separated_and_the_verdict_says_why():
     assert five.separated and five.p == pytest.approx(2 / math.comb(10, 5)) and five.verdict() == "separated"
     with pytest.raises(UserError, match="at least 2 seeds a side"):
         compare([1.0], [2.0, 3.0])
+
+
+def test_the_paired_comparison_is_on_the_per_seed_differences():
+    a, b = [0.40, 0.52, 0.31, 0.45, 0.38], [0.10, 0.30, 0.05, 0.20, 0.21]
+    expected = scipy_stats.ttest_rel(a, b).confidence_interval(0.95)
+    assert paired_t_interval(np.subtract(a, b)) == pytest.approx((expected.low, expected.high))
+    # sign flips by hand: d = [3, 1, 1] has |mean| 5/3, and of the 8 sums +-3 +-1 +-1 only 5 and -5 reach 5
+    assert sign_flip_p([3.0, 1.0, 1.0]) == (pytest.approx(2 / 8), "exact sign flip (8 patterns)")
+    # d = [3, 1, -1]: |mean| 1, and the sums 5, 3, 3, -3, -3, -5 reach 3; 1 and -1 do not: 6 of 8
+    assert sign_flip_p([3.0, 1.0, -1.0])[0] == pytest.approx(6 / 8)
+    assert sign_flip_p(np.arange(1.0, 25.0), reps=300, seed=2) == (pytest.approx(1 / 301),
+                                                                  "sign flip (300 random patterns, seed 2)")
+    c = compare_paired(a, b)
+    d = np.subtract(a, b)
+    assert c.paired and c.difference == pytest.approx(d.mean())
+    assert c.bootstrap == bootstrap_interval(d)[:2] and c.welch == paired_t_interval(d)
+    # every pair the same way round: the paired t interval excludes 0, but 5 pairs cannot go below 2/32
+    assert c.welch[0] > 0 and c.p == pytest.approx(2 / 32) and not c.separated
+    assert c.verdict() == "not separated (p cannot go below 0.062 at these seeds)"
+    assert "paired t [" in c.text(3)
+    six = compare_paired([*a, 0.50], [*b, 0.22])
+    assert six.separated and six.p == pytest.approx(2 / 64) and six.verdict() == "separated"
+    # a shared offset per seed (the seed's initial weights) is what pairing takes out: unpaired, the same
+    # runs are not told apart
+    offset = np.array([0.0, 0.5, -0.4, 0.3, -0.2])
+    shifted_a, shifted_b = np.add(a, offset), np.add(b, offset)
+    assert compare_paired(shifted_a, shifted_b).welch == pytest.approx(c.welch)
+    assert compare(shifted_a, shifted_b).welch[0] < 0 < compare(shifted_a, shifted_b).welch[1]
+    with pytest.raises(UserError, match="matches seed with seed"):
+        compare_paired([1.0, 2.0], [1.0, 2.0, 3.0])
+    with pytest.raises(UserError, match="at least 2 matched seeds"):
+        compare_paired([1.0], [2.0])
 
 
 def test_equivalence_is_two_one_sided_welch_tests():

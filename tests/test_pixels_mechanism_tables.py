@@ -1,5 +1,5 @@
-"""benchmarks/pixels_mechanism.py's tables on rows written by hand: the questions on the figures and on each run's
-change since its seed's initial weights, which every row of a seed shares."""
+"""benchmarks/pixels_mechanism.py's tables on rows written by hand: the questions on the seeds as independent groups
+and seed matched with seed (every row of a seed shares its initial weights and probe states)."""
 
 import importlib.util
 import json
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from srl.analysis.stats import compare
+from srl.analysis.stats import compare, compare_paired
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "pixels_mechanism.py"
 spec = importlib.util.spec_from_file_location("pixels_mechanism", SCRIPT)
@@ -25,9 +25,10 @@ def figures(spread, r2=0.3):
             "saturation": 0.0, "state_alignment": 0.1, "value_alignment": 0.2}
 
 
-def seed_file(tmp_path, seed, start_of=lambda row, seed: START[seed]):
+def seed_file(tmp_path, seed, start_of=lambda row, seed: START[seed], rows_run=tuple(END), end=END):
     rows = []
-    for row, ends in END.items():
+    for row in rows_run:
+        ends = end[row]
         for frame, spread in ((0, start_of(row, seed)), (20000, ends[seed])):
             rows.append({"run": f"runs/probe_pixels/{row}/seed{seed}", "method": row, "seed": seed, "frame": frame,
                          "row": row, "rewarded_episodes": 0, "final_return": 0.0, "last3_return": 0.0,
@@ -42,20 +43,46 @@ def question_line(text, table_title, figure_name):
     return next(line for line in part.splitlines() if f"| {figure_name} |" in line)
 
 
-def test_the_questions_on_the_change_since_the_seeds_initial_weights(tmp_path):
-    paths = [seed_file(tmp_path, seed) for seed in (1, 2, 3)]
+def test_the_questions_on_independent_seeds_and_on_seeds_matched(tmp_path):
+    # seed 3's DrQ-v2 run has not run: 3 seeds against 2 as groups, 2 pairs matched
+    paths = [seed_file(tmp_path, seed, rows_run=("drqv2", "srl") if seed < 3 else ("srl",)) for seed in (1, 2, 3)]
     text = pixels_mechanism.table(paths)
     assert "| 2 | 0.320 | 30.0 | 0.000 | 0.300 | 0.450 | 0.100 | 0.200 |" in text  # seed 2's initial figures
-    srl, drqv2 = ([END[row][k] for k in (1, 2, 3)] for row in ("srl", "drqv2"))
-    raw = compare(srl, drqv2)
-    change = compare([END["srl"][k] - START[k] for k in (1, 2, 3)], [END["drqv2"][k] - START[k] for k in (1, 2, 3)])
-    # the difference of mean changes is the difference of means (the start is shared); the intervals are not
-    assert np.isclose(raw.difference, change.difference)
+    raw = compare([END["srl"][k] for k in (1, 2, 3)], [END["drqv2"][k] for k in (1, 2)])
     line = question_line(text, "The questions, at 20k", "z spread: srl - drqv2")
-    assert f"| {raw.difference:+.3f} | 3 / 3 |" in line and f"[{raw.welch[0]:+.3f}, {raw.welch[1]:+.3f}]" in line
-    line = question_line(text, "change from its seed's initial weights", "z spread: srl - drqv2")
-    assert f"[{change.welch[0]:+.3f}, {change.welch[1]:+.3f}]" in line and f"{change.p:.2g}" in line
-    assert raw.welch != change.welch
+    assert f"| {raw.difference:+.3f} | 3 / 2 |" in line and f"[{raw.welch[0]:+.3f}, {raw.welch[1]:+.3f}]" in line
+    paired = compare_paired([END["srl"][k] for k in (1, 2)], [END["drqv2"][k] for k in (1, 2)])
+    line = question_line(text, "seed matched with seed", "z spread: srl - drqv2")
+    assert line == (f"| does DrQ-v2's trunk collapse without reward (each row against DrQ-v2) | z spread: srl - drqv2 | "
+                    f"{(0.66 - 0.013 + 0.50 - 0.016) / 2:+.3f} | 2 pairs | [{paired.bootstrap[0]:+.3f}, "
+                    f"{paired.bootstrap[1]:+.3f}] | [{paired.welch[0]:+.3f}, {paired.welch[1]:+.3f}] | 0.5 | "
+                    "not separated (p cannot go below 0.5 at these seeds) |")
+    # a row no seed has run, and a question one seed a side cannot answer
+    assert "| z spread: dbc - drqv2 | - | 0 / 2 | - | - | - | not yet run |" in text
+    one = pixels_mechanism.table([paths[0]])
+    assert "| z spread: srl - drqv2 | - | 1 / 1 | - | - | - | one seed on a side: not compared |" in one
+    assert "| z spread: srl - drqv2 | - | 1 pair | - | - | - | one seed in both: not compared |" in one
+    apart = pixels_mechanism.table([seed_file(tmp_path, 1, rows_run=("srl",)), seed_file(tmp_path, 2, rows_run=("drqv2",))])
+    assert "| z spread: srl - drqv2 | - | 0 pairs | - | - | - | no seed in both: not compared |" in apart
+
+
+def test_the_paired_reading_takes_out_what_the_seeds_start_with(tmp_path):
+    # each seed's start moves both of its runs by the same amount: as groups the seeds' spread swamps the
+    # difference, matched it cancels
+    offset = {1: 0.0, 2: 0.3, 3: -0.25}
+    end = {"drqv2": {k: 0.4 + offset[k] for k in (1, 2, 3)}, "srl": {k: 0.46 + 0.01 * k + offset[k] for k in (1, 2, 3)}}
+    text = pixels_mechanism.table([seed_file(tmp_path, seed, end=end) for seed in (1, 2, 3)])
+    raw = question_line(text, "The questions, at 20k", "z spread: srl - drqv2")
+    paired = question_line(text, "seed matched with seed", "z spread: srl - drqv2")
+    low, high = (float(x) for x in raw.split("|")[6].strip(" []").split(","))
+    assert low < 0 < high
+    c = compare_paired([end["srl"][k] for k in (1, 2, 3)], [end["drqv2"][k] for k in (1, 2, 3)])  # d = .07 .08 .09
+    assert c.welch[0] > 0 and f"| +0.080 | 3 pairs | [+0.070, +0.090] | [{c.welch[0]:+.3f}, {c.welch[1]:+.3f}] |" in paired
+
+
+def test_starts_within_a_sittings_noise_are_one_seeds(tmp_path):
+    path = seed_file(tmp_path, 1, start_of=lambda row, seed: START[seed] + (2e-5 if row == "srl" else 0.0))
+    assert "| 1 | 0.250 |" in pixels_mechanism.table([path])
 
 
 def test_rows_of_one_seed_that_start_apart_are_refused(tmp_path):

@@ -207,9 +207,11 @@ def _validate_method(cfg, method):
         raise UserError(f"agent={method.name} runs on the {' and '.join(method.backbones)} backbone only: drop "
                         f"backbone={cfg.backbone.name}")
     if cfg.compile and not method.compiles:
-        checked = ", ".join(sorted(name for name, each in methods().items() if each.compiles and name != "none"))
+        checked = ", ".join(sorted(name for name, each in methods().items()
+                                   if each.compiles and name not in ("none", "drqv2")))
         what = ("mechanism (host-side hooks)" if method.mechanism
-                else f"objective (compiled runs are checked against eager for {checked} only)")
+                else f"objective (compiled updates are checked against eager ones for the backbone alone and "
+                     f"{checked} only)")
         raise UserError(f"compile=true covers the DrQ-v2 backbone and some of its objectives, not agent={method.name}'s "
                         f"{what}: pass compile=false with agent={method.name}")
     if cfg.backbone.name == "sac" and cfg.proprio:

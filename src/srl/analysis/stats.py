@@ -24,6 +24,12 @@ of mean scores with three figures, each for what the others cannot do on a handf
                  two group sizes (C(n + m, n) of them; C(6, 3) = 20, so 3 seeds a side cannot go below
                  p = 2/20 = 0.1); ``reps`` random splits where there are too many.
 
+Where every seed of one method is matched with a seed of the other (both start from the same weights and probe
+the same states), ``compare_paired`` asks the same question of the per-seed differences d = a - b instead: the
+exact bootstrap of mean(d), the paired t interval (n - 1 degrees of freedom) and the exact sign-flip p (every one
+of the 2^n sign patterns of d; 5 pairs cannot go below p = 2/32 = 0.0625, so the pages' rule never separates
+them, and the pairing buys a narrower interval, not a verdict).
+
 ``separated`` is the rule the pages use: Welch's interval excludes 0 and the permutation p is at most 0.05.
 A difference that is not separated is said to be "not separated", never "level" or "matched": equivalence
 is claimed only by ``equivalent``, two one-sided Welch tests against a margin written down before the seeds.
@@ -215,6 +221,36 @@ def permutation_p(a, b, reps=REPS, seed=0):
     return float((hits + 1) / (reps + 1)), f"permutation ({reps:,} random splits, seed {seed})"
 
 
+def paired_t_interval(d, level=LEVEL):
+    """(low, high) of the t interval for mean(d) with n - 1 degrees of freedom; a point where d does not vary."""
+    from scipy import stats
+
+    d = np.asarray(d, dtype=float)
+    if d.size < 2:
+        raise UserError("a paired interval needs at least 2 matched seeds")
+    se = d.std(ddof=1) / math.sqrt(d.size)
+    half = stats.t.ppf((1 + level) / 2, d.size - 1) * se if se > 0 else 0.0
+    return float(d.mean() - half), float(d.mean() + half)
+
+
+def sign_flip_p(d, reps=REPS, seed=0):
+    """(p, method): the two-sided p of |mean(d)| over every sign pattern of the per-seed differences d (the
+    observed one included) where there are at most EXACT_LIMIT, else ``reps`` random patterns (the observed one
+    counted, so p > 0). Under no difference each pair's two runs could have been either way round."""
+    d = np.asarray(d, dtype=float)
+    observed = abs(d.mean())
+    tolerance = 1e-9 * (1 + np.abs(d).max())
+    patterns = 2 ** d.size
+    if patterns <= EXACT_LIMIT:
+        signs = 1 - 2 * ((np.arange(patterns)[:, None] >> np.arange(d.size)) & 1)
+        return (float(np.mean(np.abs(signs @ d) / d.size >= observed - tolerance)),
+                f"exact sign flip ({patterns:,} patterns)")
+    rng = np.random.default_rng(seed)
+    signs = rng.choice([-1.0, 1.0], (reps, d.size))
+    hits = np.sum(np.abs(signs @ d) / d.size >= observed - tolerance)
+    return float((hits + 1) / (reps + 1)), f"sign flip ({reps:,} random patterns, seed {seed})"
+
+
 def equivalent(a, b, margin, alpha=ALPHA):
     """(equivalent, p): two one-sided Welch tests (TOST) of |mean(a) - mean(b)| < margin; p is the larger
     one-sided p, and the two are equivalent within +-margin where it is below alpha (equivalently, the
@@ -242,6 +278,7 @@ class Comparison:
     p: float  # the permutation p
     p_method: str
     seeds: tuple  # (len(a), len(b))
+    paired: bool = False  # compare_paired's: ``welch`` holds the paired t interval, ``p`` the sign-flip p
 
     @property
     def separated(self):
@@ -250,14 +287,15 @@ class Comparison:
     def verdict(self):
         if self.separated:
             return "separated"
-        floor = 2 / math.comb(sum(self.seeds), self.seeds[0])
+        floor = 2 / 2 ** self.seeds[0] if self.paired else 2 / math.comb(sum(self.seeds), self.seeds[0])
         return "not separated" + (f" (p cannot go below {floor:.2g} at these seeds)" if floor > ALPHA else "")
 
     def text(self, digits=0):
         f = f"{{:+.{digits}f}}"
         g = f"{{:.{digits}f}}"
         return (f"{f.format(self.difference)}, bootstrap [{g.format(self.bootstrap[0])}, {g.format(self.bootstrap[1])}],"
-                f" Welch [{g.format(self.welch[0])}, {g.format(self.welch[1])}], p = {self.p:.3g}")
+                f" {'paired t' if self.paired else 'Welch'} [{g.format(self.welch[0])}, {g.format(self.welch[1])}],"
+                f" p = {self.p:.3g}")
 
 
 def compare(a, b, reps=REPS, seed=0):
@@ -268,6 +306,18 @@ def compare(a, b, reps=REPS, seed=0):
     p, p_how = permutation_p(a, b, reps=reps, seed=seed)
     return Comparison(float(np.mean(a) - np.mean(b)), (low, high), how, welch_interval(a, b), p, p_how,
                       (len(a), len(b)))
+
+
+def compare_paired(a, b, reps=REPS, seed=0):
+    """The Comparison of matched per-seed scores (a[k] and b[k] of one seed), on the differences a - b."""
+    if len(a) != len(b):
+        raise UserError(f"a paired comparison matches seed with seed, not {len(a)} against {len(b)}")
+    if len(a) < 2:
+        raise UserError(f"a paired comparison needs at least 2 matched seeds, not {len(a)}")
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    low, high, how = bootstrap_interval(d, reps=reps, seed=seed)
+    p, p_how = sign_flip_p(d, reps=reps, seed=seed)
+    return Comparison(float(d.mean()), (low, high), how, paired_t_interval(d), p, p_how, (len(a), len(b)), True)
 
 
 def method_line():
