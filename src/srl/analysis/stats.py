@@ -22,7 +22,8 @@ of mean scores with three figures, each for what the others cannot do on a handf
     Welch        the t interval with Welch-Satterthwaite degrees of freedom (no equal variances assumed).
     permutation  the exact two-sided p of |mean(a) - mean(b)| over every split of the pooled seeds into the
                  two group sizes (C(n + m, n) of them; C(6, 3) = 20, so 3 seeds a side cannot go below
-                 p = 2/20 = 0.1); ``reps`` random splits where there are too many.
+                 p = 2/20 = 0.1, where the observed split's mirror is as extreme; 3 against 2 can reach
+                 1/10); ``reps`` random splits where there are too many.
 
 Where every seed of one method is matched with a seed of the other (both start from the same weights and probe
 the same states), ``compare_paired`` asks the same question of the per-seed differences d = a - b instead: the
@@ -287,7 +288,9 @@ class Comparison:
     def verdict(self):
         if self.separated:
             return "separated"
-        floor = 2 / 2 ** self.seeds[0] if self.paired else 2 / math.comb(sum(self.seeds), self.seeds[0])
+        # the observed split's mirror is as extreme only where the groups are of one size
+        n, m = self.seeds
+        floor = 2 / 2 ** n if self.paired else (2 if n == m else 1) / math.comb(n + m, n)
         return "not separated" + (f" (p cannot go below {floor:.2g} at these seeds)" if floor > ALPHA else "")
 
     def text(self, digits=0):
