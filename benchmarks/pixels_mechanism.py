@@ -158,7 +158,8 @@ def table(paths):
     lines = ["Each figure's mean over seeds with its 95% percentile-bootstrap interval (exact; srl.analysis.stats) "
              "and each seed's value, at each frame the weights were kept; z is the objective's latent (the critic "
              "trunk's output for DrQ-v2), h the encoder output (256 principal components).", ""]
-    head = ["row", "frame", "seeds", "rewarded episodes (whole run)", "last3 return (whole run)", *(name for *_, name in FIGURES)]
+    head = ["row", "frame", "seeds", "rewarded episodes (whole run)", "last3 return (whole run)",
+            *(name for *_, name in FIGURES)]
     lines += ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for row in ROWS:
         for frame in frames:

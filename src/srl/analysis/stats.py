@@ -29,7 +29,7 @@ Where every seed of one method is matched with a seed of the other (both start f
 the same states), ``compare_paired`` asks the same question of the per-seed differences d = a - b instead: the
 exact bootstrap of mean(d), the paired t interval (n - 1 degrees of freedom) and the exact sign-flip p (every one
 of the 2^n sign patterns of d; 5 pairs cannot go below p = 2/32 = 0.0625, so the pages' rule never separates
-them, and the pairing buys a narrower interval, not a verdict).
+them; where a seed's start dominates a figure the pairing tends to narrow the interval, and buys no verdict).
 
 ``separated`` is the rule the pages use: Welch's interval excludes 0 and the permutation p is at most 0.05.
 A difference that is not separated is said to be "not separated", never "level" or "matched": equivalence
