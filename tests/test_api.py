@@ -164,12 +164,14 @@ def test_a_pixel_policy_acts_on_the_frames_gymnasium_stacks(tiny):
     keys = dict(key.split("=", 1) for key in tiny)
     run = srl.train(seed=1, **{**keys, "num_train_frames": 200, "eval_every_frames": 200})
     policy = srl.load(run.path)
-    env = FrameStackObservation(gymnasium.make("srl/dmc-cartpole_balance-v0", fast_render=True, msaa=False), 3)
+    size = int(keys["image_size"])
+    env = FrameStackObservation(gymnasium.make("srl/dmc-cartpole_balance-v0", fast_render=True, msaa=False,
+                                               image_size=size), 3)
     obs, _ = env.reset(seed=0)
     stack = FrameStack(3)
     own = stack.reset(obs[-1])
     for _ in range(4):
-        assert obs.shape == (3, 3, 84, 84)
+        assert obs.shape == (3, 3, size, size)
         action, _ = policy.predict(obs, deterministic=True)
         np.testing.assert_array_equal(action, policy.act(own))  # the same as on srl's own stack of the same frames
         obs, *_ = env.step(action)

@@ -14,7 +14,8 @@ from srl.errors import UserError
 def behind_the_scene(env):
     """Pixels showing the skybox or a plane geom, from the test's own segmentation render."""
     physics = env._env.physics
-    ids, types = np.moveaxis(physics.render(84, 84, camera_id=env._camera_id, segmentation=True), -1, 0)
+    size = env.observation_space.shape[-1]
+    ids, types = np.moveaxis(physics.render(size, size, camera_id=env._camera_id, segmentation=True), -1, 0)
     planes = np.flatnonzero(physics.model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
     return (ids == -1) | ((types == mujoco.mjtObj.mjOBJ_GEOM) & np.isin(ids, planes))
 

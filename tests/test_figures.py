@@ -24,8 +24,9 @@ def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("runs")
     made = {}
     for agent, extra in (("drqv2", []), ("srl", []), ("srl_states", ["obs=states", "frame_stack=1"])):
-        overrides = TINY + [f"runs_dir={root}", f"agent={agent.split('_')[0]}", "num_train_frames=200", *extra,
-                            f"experiment={agent}"]
+        # At the suites' 84 pixels: the figures' sizes below follow from it.
+        overrides = TINY + ["image_size=84", f"runs_dir={root}", f"agent={agent.split('_')[0]}", "num_train_frames=200",
+                            *extra, f"experiment={agent}"]
         made[agent] = Trainer(load_config(overrides), quiet=True).run()
     return made
 

@@ -247,4 +247,5 @@ def test_dbc_on_sac_trains_from_pixels(tiny):
 
     encoder = checkpoint.load(run_dir / "checkpoint.pt")["agent"]["encoder"]
     assert encoder["convs.convnet.0.weight"].shape == (32, 9, 3, 3)
-    assert encoder["head.0.weight"].shape == (16, 32 * 35 * 35) and encoder["head.1.weight"].shape == (16,)
+    side = (64 - 3) // 2 + 1 - 3 * 2  # the tiny run's 64-pixel frames: a stride-2 conv, then three stride-1 ones
+    assert encoder["head.0.weight"].shape == (16, 32 * side * side) and encoder["head.1.weight"].shape == (16,)

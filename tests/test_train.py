@@ -65,8 +65,11 @@ def test_a_tiny_run_writes_its_files(tiny):
 @pytest.mark.parametrize("envs", [[], ["num_envs=2"]], ids=["one_env", "two_envs"])
 def test_a_killed_run_resumes_to_the_same_weights_and_logs(tiny, tmp_path, envs):
     args = tiny + envs + ["experiment=killed"]
+    # One thread in every process: the resumed run and the reference run side by side, two threads each on two
+    # cores, spent more than half of this test's minute and a half waiting on each other.
+    one_thread = {**os.environ, "OMP_NUM_THREADS": "1"}
     process = subprocess.Popen([sys.executable, "-m", "srl.cli", "train", "--quiet", *args],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=one_thread)
     killed_dir = tmp_path / "runs" / "killed" / "dmc" / "cartpole_balance" / "drqv2" / "seed1"
     deadline = time.time() + 300
     while not (killed_dir / "checkpoint.pt").exists() and process.poll() is None and time.time() < deadline:
@@ -79,8 +82,13 @@ def test_a_killed_run_resumes_to_the_same_weights_and_logs(tiny, tmp_path, envs)
     assert 0 < interrupted < 300
     # The resumed run in its process and the uninterrupted one in this, side by side: each is seeded on its own.
     resumed_run = subprocess.Popen([sys.executable, "-m", "srl.cli", "train", "--quiet", *args],
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    reference = Trainer(load_config(tiny + envs + ["experiment=whole"]), quiet=True).run()
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=one_thread)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        reference = Trainer(load_config(tiny + envs + ["experiment=whole"]), quiet=True).run()
+    finally:
+        torch.set_num_threads(threads)
     _, stderr = resumed_run.communicate(timeout=600)
     assert resumed_run.returncode == 0, stderr
     whole, resumed = checkpoint.load(reference / "checkpoint.pt"), checkpoint.load(killed_dir / "checkpoint.pt")
