@@ -123,13 +123,14 @@ def run_sh(out, *stages):
                           env={**os.environ, "PYTHON": sys.executable})
 
 
-# Plain pytest walks SRL's two stages that hold the plan's machinery: the update timed eager and compiled (the
-# first compile, which warms Inductor's cache for the rest) and frames per hour with two environments in workers,
-# each stage in its process under its box. The host-sync check, one environment in process and DrQ-v2's stages
-# run the same functions with other arguments, so `pytest -m device_walk` walks all seven, as run.sh does on the
-# GPU (their parts are tested on their own: the compiled update in test_compile.py, one environment in process
-# against workers in test_parallel_envs.py).
-SRL_STAGES = ("fph srl 2", "updates srl")  # in the plan's order the other way round
+# Plain pytest walks the two stages that hold the plan's machinery, DrQ-v2's: the update timed eager and compiled
+# (the first compile, which warms Inductor's cache for the rest) and frames per hour with two environments in
+# workers, each stage in its process under its box. DrQ-v2's, not SRL's, because its cold compile on 2 cores is
+# 40 s shorter (82 s against 121 s for the walk) and the stages take the agent as an argument. The host-sync check,
+# one environment in process and SRL's stages run the same functions with other arguments, so
+# `pytest -m device_walk` walks all seven, as run.sh does on the GPU (their parts are tested on their own: SRL's
+# compiled update in test_compile.py, one environment in process against workers in test_parallel_envs.py).
+DEFAULT_STAGES = ("fph drqv2 2", "updates drqv2")  # in the plan's order the other way round
 
 
 def check_walk(out, agents, fph, syncs=True):
@@ -154,12 +155,13 @@ def check_walk(out, agents, fph, syncs=True):
 
 
 def test_the_cpu_dry_walk_runs_every_stage_of_one_agent_and_writes_its_figures(tmp_path):
-    result = run_sh(tmp_path, *SRL_STAGES)
+    result = run_sh(tmp_path, *DEFAULT_STAGES)
     assert result.returncode == 0, result.stdout[-4000:]
-    log = check_walk(tmp_path, ["srl"], {"srl N=2"}, syncs=False)
+    log = check_walk(tmp_path, ["drqv2"], {"drqv2 N=2"}, syncs=False)
     # The plan's order, not the command line's, and only the stages named.
-    assert log.index("== updates srl") < log.index("== fph srl 2")
-    assert "drqv2" not in log and "== syncs" not in log and "== fph srl 1" not in log
+    assert log.index("== updates drqv2") < log.index("== fph drqv2 2")
+    assert "== updates srl" not in log and "== fph srl" not in log and "== syncs" not in log
+    assert "== fph drqv2 1" not in log
 
 
 @pytest.mark.device_walk
