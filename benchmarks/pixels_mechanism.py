@@ -244,7 +244,7 @@ def curves(paths, out):
     return out
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     rows = sub.add_parser("rows")
@@ -258,7 +258,7 @@ def main():
     drawing = sub.add_parser("curves")
     drawing.add_argument("json", nargs="+")
     drawing.add_argument("out")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.command == "rows":
         fresh, total = probe_seed(args.runs_dir, args.seed, args.out, args.keep, args.states)
         print(f"{len(fresh)} runs probed, {total} rows in {args.out}")

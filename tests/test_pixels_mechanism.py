@@ -1,7 +1,9 @@
 """benchmarks/pixels_mechanism.py on tiny pixel runs laid out as the probe_pixels grid lays them: a seed probed
 over two sittings ends in one file, on one pool, with the run's rewarded episodes and returns beside."""
 
+import contextlib
 import csv
+import io
 import json
 import subprocess
 import sys
@@ -31,13 +33,26 @@ def script(*args):
     return done.stdout
 
 
+def script_here(*args):
+    """The script's main in this process: what it prints, without the 4 s a fresh interpreter spends on imports."""
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        import pixels_mechanism
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        pixels_mechanism.main([str(arg) for arg in args])
+    return printed.getvalue()
+
+
 def test_a_seed_probed_in_two_sittings_is_one_file_on_one_pool(tmp_path):
     runs, out, kept = tmp_path / "probe_pixels", tmp_path / "seed1.json", tmp_path / "kept"
     first = train(runs, "drqv2", "agent=drqv2")
-    assert "1 runs probed" in script("rows", runs, 1, out, "--keep", kept, "--states", "40")
+    assert "1 runs probed" in script("rows", runs, 1, out, "--keep", kept, "--states", "40")  # as typed
     train(runs, "srl", "agent=srl")  # finishes a session later
-    assert "1 runs probed" in script("rows", runs, 1, out, "--keep", kept, "--states", "40")
-    assert "0 runs probed" in script("rows", runs, 1, out, "--states", "40")  # nothing probed twice
+    assert "1 runs probed" in script_here("rows", runs, 1, out, "--keep", kept, "--states", "40")
+    assert "0 runs probed" in script_here("rows", runs, 1, out, "--states", "40")  # nothing probed twice
     rows = json.loads(out.read_text())
     assert sorted({(r["row"], r["frame"]) for r in rows}) == [(row, f) for row in ("drqv2", "srl")
                                                               for f in (0, 120, 240)]
@@ -53,10 +68,10 @@ def test_a_seed_probed_in_two_sittings_is_one_file_on_one_pool(tmp_path):
     again = [r for r in probe([runs], 40, over_training=True, pool="uniform") if r.method.endswith("drqv2")]
     alone = {r["frame"]: {"encoder": r["encoder"], "latent": r["latent"]} for r in drqv2}
     assert {r.frame: r.figures for r in again} == alone
-    text = script("table", out)
+    text = script_here("table", out)
     assert "| drqv2 | 0k |" not in text and "| srl | 0k |" not in text  # frame 0 is no frame of training
     assert "| srl - drqv2 |" not in text  # one seed a side: not compared, and said so
     assert "z spread: srl - drqv2 | - | 1 / 1 | - | - | - | one seed on a side: not compared |" in text
     assert "z spread: dbc - drqv2 | - | 0 / 1 | - | - | - | not yet run |" in text
     figure = tmp_path / "curves.png"
-    assert "curves:" in script("curves", out, figure) and figure.stat().st_size > 10_000
+    assert "curves:" in script_here("curves", out, figure) and figure.stat().st_size > 10_000

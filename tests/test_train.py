@@ -33,6 +33,17 @@ def srl(args, **kwargs):
                           text=True, timeout=600, **kwargs)
 
 
+def srl_here(capsys, args):
+    """`srl train` through the CLI's main in this process, as ``srl`` gives it: the exit status and what it
+    printed, without a fresh interpreter's 4 s of imports (the tests above keep the real process)."""
+    from srl.cli import main
+
+    capsys.readouterr()
+    code = main(["train", "--quiet", *args])
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(["srl", "train", *args], code, out, err)
+
+
 @pytest.mark.slow
 def test_a_tiny_run_writes_its_files(tiny):
     run_dir = Trainer(load_config(tiny + ["save_video=true"]), quiet=True).run()
@@ -160,17 +171,17 @@ def test_a_non_finite_loss_stops_with_one_sentence_and_keeps_the_checkpoint(tiny
 
 
 @pytest.mark.slow
-def test_relaunching_with_other_settings_is_refused(tiny):
+def test_relaunching_with_other_settings_is_refused(tiny, capsys):
     Trainer(load_config(tiny + ["num_train_frames=200"]), quiet=True).run()
-    result = srl(tiny + ["num_train_frames=200", "batch_size=16"])
+    result = srl_here(capsys, tiny + ["num_train_frames=200", "batch_size=16"])
     assert result.returncode == 2 and "batch_size: 8 -> 16" in result.stderr
-    extended = srl(tiny + ["num_train_frames=400"])  # a longer budget is the same run, resumed
+    extended = srl_here(capsys, tiny + ["num_train_frames=400"])  # a longer budget is the same run, resumed
     assert extended.returncode == 0, extended.stderr
     run_dir = load_config(tiny)
     path = os.path.join(run_dir.runs_dir, "default/dmc/cartpole_balance/drqv2/seed1/checkpoint.pt")
     assert checkpoint.load(path)["counters"]["step"] == 200
     written = os.stat(path).st_mtime_ns
-    again = srl(tiny + ["num_train_frames=400"])  # complete: nothing to do, nothing rewritten
+    again = srl_here(capsys, tiny + ["num_train_frames=400"])  # complete: nothing to do, nothing rewritten
     assert again.returncode == 0 and os.stat(path).st_mtime_ns == written
 
 
@@ -228,16 +239,16 @@ def test_an_srl_run_extended_from_its_checkpoint_equals_one_run_straight_through
 
 
 @pytest.mark.slow
-def test_a_run_from_an_older_version_resumes_and_nested_keys_are_compared(tiny):
+def test_a_run_from_an_older_version_resumes_and_nested_keys_are_compared(tiny, capsys):
     overrides = tiny + ["agent=srl", "obs=states"]
     run_dir = Trainer(load_config(overrides + ["num_train_frames=200"]), quiet=True).run()
     saved = OmegaConf.load(run_dir / "config.yaml")
     del saved["eval_sparse"]  # keys a later version added, at their defaults
     del saved["dbc"]
     OmegaConf.save(saved, run_dir / "config.yaml")
-    changed = srl(overrides + ["num_train_frames=200", "srl.T=3"])
+    changed = srl_here(capsys, overrides + ["num_train_frames=200", "srl.T=3"])
     assert changed.returncode == 2 and "srl.T: 2 -> 3" in changed.stderr
-    extended = srl(overrides + ["num_train_frames=400"])
+    extended = srl_here(capsys, overrides + ["num_train_frames=400"])
     assert extended.returncode == 0, extended.stderr
     assert checkpoint.load(run_dir / "checkpoint.pt")["counters"]["step"] == 200
 
