@@ -90,9 +90,9 @@ def table(paths, protocol="last3", seeds=None, reps=20_000, seed=0):
     return "\n".join(lines) + "\n"
 
 
-def main():
+def main(argv=None):
     parser, _, _ = command_line(__doc__.splitlines()[0])
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.command == "rows":
         written = write_rows(Path(args.runs_dir), args.out, set(args.seed or ()), args.keep)
         print(f"{len(written)} rows to {args.out}")

@@ -365,7 +365,7 @@ def curves(kept, out):
     return drawn
 
 
-def main():
+def main(argv=None):
     parser, rows, tables = command_line(__doc__.splitlines()[0])
     rows.add_argument("--task", action="append", help="only this task, e.g. dmc/cartpole_swingup (repeatable)")
     tables.add_argument("--probe", nargs="+", default=(), help="probe.json files that srl probe wrote")
@@ -374,7 +374,7 @@ def main():
     drawing = parser.commands.add_parser("curves")
     drawing.add_argument("kept", help="the runs kept by rows --keep")
     drawing.add_argument("out", help="the image to write")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.command == "curves":
         for (task, budget, title), labels in curves(Path(args.kept), args.out).items():
             print(f"{task}, {budget // 1000}k, {title}: {', '.join(labels) or 'nothing'}")

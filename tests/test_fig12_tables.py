@@ -13,7 +13,7 @@ from srl.analysis.stats import bootstrap_interval, compare
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "benchmarks" / "fig12_tables.py"
-pytestmark = pytest.mark.slow  # subprocesses that import rliable: seconds each
+pytestmark = pytest.mark.slow  # rliable and a script process: seconds a test
 
 
 def fake_run(root, setting, n, method, agent, seed, returns, frames_per_eval=2000):
@@ -30,9 +30,10 @@ def fake_run(root, setting, n, method, agent, seed, returns, frames_per_eval=200
 
 
 def script(*args):
-    done = subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True, cwd=ROOT)
-    assert done.returncode == 0, done.stderr
-    return done.stdout
+    """The script's main in this process (conftest.main_here); the refusal below runs it as a real process."""
+    from conftest import main_here
+
+    return main_here(SCRIPT, *args)
 
 
 def test_rows_and_the_table_by_hand(tmp_path):

@@ -97,18 +97,20 @@ def test_heatmaps_share_one_scale_and_need_one_pixel_task(runs, tmp_path):
 
 
 @pytest.mark.slow
-def test_the_commands_and_their_sentences(runs, tmp_path):
+def test_the_commands_and_their_sentences(runs, tmp_path, capsys):
+    from conftest import cli_here
+
     def srl(*args):
         return subprocess.run([sys.executable, "-m", "srl.cli", *args], capture_output=True, text=True)
 
     import imageio.v3 as iio
 
     s = SEPARATOR
-    done = srl("similarity", str(runs["drqv2"]), "--states", "80", "--gap", "40", "--pairs", "2")
+    done = cli_here(capsys, "similarity", str(runs["drqv2"]), "--states", "80", "--gap", "40", "--pairs", "2")
     assert done.returncode == 0 and (runs["drqv2"] / "similarity.png").is_file(), done.stderr
     assert done.stdout.count("latent distance") == 2
     assert iio.imread(runs["drqv2"] / "similarity.png").shape == (s + 2 * (84 + s), s + 2 * (84 + s), 3)  # 2 pairs
-    done = srl("heatmap", str(runs["drqv2"]), str(runs["srl"]), "--frames", "2", "--every", "5")
+    done = cli_here(capsys, "heatmap", str(runs["drqv2"]), str(runs["srl"]), "--frames", "2", "--every", "5")
     assert done.returncode == 0 and (runs["drqv2"] / "heatmap.png").is_file(), done.stderr
     assert iio.imread(runs["drqv2"] / "heatmap.png").shape == (s + 2 * (84 + s), s + 2 * (84 + s), 3)  # 2 runs x 2
     failed = srl("heatmap", str(runs["drqv2"]), str(runs["srl_states"]))

@@ -1,9 +1,7 @@
 """benchmarks/pixels_mechanism.py on tiny pixel runs laid out as the probe_pixels grid lays them: a seed probed
 over two sittings ends in one file, on one pool, with the run's rewarded episodes and returns beside."""
 
-import contextlib
 import csv
-import io
 import json
 import subprocess
 import sys
@@ -34,16 +32,9 @@ def script(*args):
 
 
 def script_here(*args):
-    """The script's main in this process: what it prints, without the 4 s a fresh interpreter spends on imports."""
-    sys.path.insert(0, str(SCRIPT.parent))
-    try:
-        import pixels_mechanism
-    finally:
-        sys.path.remove(str(SCRIPT.parent))
-    printed = io.StringIO()
-    with contextlib.redirect_stdout(printed):
-        pixels_mechanism.main([str(arg) for arg in args])
-    return printed.getvalue()
+    from conftest import main_here
+
+    return main_here(SCRIPT, *args)
 
 
 def test_a_seed_probed_in_two_sittings_is_one_file_on_one_pool(tmp_path):

@@ -31,14 +31,9 @@ def srl(*args):
 
 
 def srl_here(capsys, *args):
-    """The CLI's main in this process, as ``srl`` gives it: the exit status and what it printed, without a fresh
-    interpreter's 4 s of imports (the bad-input test keeps the real process)."""
-    from srl.cli import main
+    from conftest import cli_here
 
-    capsys.readouterr()
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return subprocess.CompletedProcess(["srl", *args], code, out, err)
+    return cli_here(capsys, *args)
 
 
 @pytest.mark.slow

@@ -15,7 +15,7 @@ from srl.analysis.stats import bootstrap_interval, compare, equivalent
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "benchmarks" / "readings_tables.py"
-pytestmark = pytest.mark.slow  # subprocesses that import rliable: seconds each
+pytestmark = pytest.mark.slow  # rliable and a script process: seconds a test
 TASK = "dmc/cartpole_swingup"
 
 
@@ -47,9 +47,10 @@ def fake_run(root, reading, agent, seed, returns, update_seconds=(1.5, 2.5), upd
 
 
 def script(*args):
-    done = subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True, cwd=ROOT)
-    assert done.returncode == 0, done.stderr
-    return done.stdout
+    """The script's main in this process (conftest.main_here); the refusal below runs it as a real process."""
+    from conftest import main_here
+
+    return main_here(SCRIPT, *args)
 
 
 def line_of(text, *words):

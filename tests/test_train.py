@@ -34,14 +34,9 @@ def srl(args, **kwargs):
 
 
 def srl_here(capsys, args):
-    """`srl train` through the CLI's main in this process, as ``srl`` gives it: the exit status and what it
-    printed, without a fresh interpreter's 4 s of imports (the tests above keep the real process)."""
-    from srl.cli import main
+    from conftest import cli_here
 
-    capsys.readouterr()
-    code = main(["train", "--quiet", *args])
-    out, err = capsys.readouterr()
-    return subprocess.CompletedProcess(["srl", "train", *args], code, out, err)
+    return cli_here(capsys, "train", "--quiet", *args)
 
 
 @pytest.mark.slow
