@@ -101,9 +101,15 @@ def srl(*args):
     return subprocess.run([sys.executable, "-m", "srl.cli", *args], capture_output=True, text=True)
 
 
+def cli_here(capsys, *args):  # what a command prints, in this process; its refusals above keep the real one
+    from conftest import cli_here
+
+    return cli_here(capsys, *args)
+
+
 @pytest.mark.slow
-def test_the_command_saves_every_table_and_bad_input_gets_one_sentence(runs_dir, tmp_path):
-    done = srl("table", str(runs_dir / "table4"), "--save")
+def test_the_command_saves_every_table_and_bad_input_gets_one_sentence(runs_dir, tmp_path, capsys):
+    done = cli_here(capsys, "table", str(runs_dir / "table4"), "--save")
     assert done.returncode == 0, done.stderr
     assert "| srl |" in done.stdout
     saved = sorted(p.name for p in (runs_dir / "table4" / "tables").iterdir())
@@ -197,14 +203,14 @@ def test_the_published_drqv2_curve_is_the_mean_of_its_ten_seeds():
 
 
 @pytest.mark.slow
-def test_plot_draws_a_panel_per_task_with_the_reference_where_it_exists(runs_dir, tmp_path):
+def test_plot_draws_a_panel_per_task_with_the_reference_where_it_exists(runs_dir, tmp_path, capsys):
     import matplotlib.image
 
     out = tmp_path / "figure" / "curves.png"
     assert plot(find_runs(runs_dir / "table4"), out, columns=2) == ["dmc/walker_walk", "metaworld/pick-place"]
     height, width, _ = matplotlib.image.imread(out).shape
     assert (width, height) == (int(4.2 * 2 * 110), int(3.3 * 110))
-    done = srl("plot", str(runs_dir / "table4"), "--metric", "success")
+    done = cli_here(capsys, "plot", str(runs_dir / "table4"), "--metric", "success")
     assert done.returncode == 0 and (runs_dir / "table4" / "curves_success.png").is_file(), done.stderr
     assert "curves of 1 task:" in done.stdout  # walker_walk has no success column
     failed = srl("plot", str(runs_dir / "table4" / "dmc"), "--metric", "success")
@@ -271,12 +277,12 @@ def test_stats_score_each_suite_on_its_scale_and_aggregate_with_rliable(tmp_path
 
 
 @pytest.mark.slow
-def test_the_stats_command_writes_the_profiles(tmp_path):
+def test_the_stats_command_writes_the_profiles(tmp_path, capsys):
     import matplotlib.image
 
     for seed in (1, 2):
         write_run(tmp_path, "e", "metaworld/pick-place", "srl", seed, [(0, 0.0), (1000, 1.0)], success="success_rate")
-    done = srl("stats", str(tmp_path / "e"), "--reps", "200")
+    done = cli_here(capsys, "stats", str(tmp_path / "e"), "--reps", "200")
     assert done.returncode == 0, done.stderr
     assert "metaworld success_rate" in done.stdout
     # Both seeds end at a success rate of 0.1 (write_run's 0.1 per evaluation index): every interval is a point.
@@ -318,11 +324,11 @@ def test_a_training_diagnostic_is_binned_per_run_then_averaged_over_seeds(tmp_pa
 
 
 @pytest.mark.slow
-def test_plot_train_draws_a_diagnostic_and_names_the_columns_when_one_is_missing(tmp_path):
+def test_plot_train_draws_a_diagnostic_and_names_the_columns_when_one_is_missing(tmp_path, capsys):
     for seed in (1, 2):
         run_dir = write_run(tmp_path, "g", "gym/sparse_pendulum", "revbis_sac", seed, [(0, 0.0), (2000, 1.0)])
         write_train(run_dir, [(500, 0.5 + 0.1 * seed), (1500, 0.7), (2000, 0.8)])
-    done = srl("plot", str(tmp_path / "g"), "--train", "revbis_c_next", "--bin", "1000")
+    done = cli_here(capsys, "plot", str(tmp_path / "g"), "--train", "revbis_c_next", "--bin", "1000")
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "g" / "curves_revbis_c_next.png").is_file() and "curves of 1 task:" in done.stdout
     failed = srl("plot", str(tmp_path / "g"), "--train", "srl_loss")

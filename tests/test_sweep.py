@@ -61,7 +61,9 @@ def stale_ray_address_env():
 
 
 @pytest.mark.slow
-def test_the_smoke_grid_runs_on_local_ray_and_a_relaunch_starts_nothing(tmp_path, stale_ray_address_env):
+def test_the_smoke_grid_runs_on_local_ray_and_a_relaunch_starts_nothing(tmp_path, stale_ray_address_env, capsys):
+    from conftest import cli_here
+
     runs = tmp_path / "runs"
     done = srl("sweep", "experiment=smoke", f"--runs-dir={runs}", "--progress-every=2", env=stale_ray_address_env,
                timeout=900)
@@ -75,10 +77,10 @@ def test_the_smoke_grid_runs_on_local_ray_and_a_relaunch_starts_nothing(tmp_path
     assert again.returncode == 0 and "all 2 runs are finished; nothing to start" in again.stdout
     assert {p: p.stat().st_mtime_ns for p in runs.rglob("*") if p.is_file()} == written
     smoke = runs / "smoke"
-    table = srl("table", str(smoke))
+    table = cli_here(capsys, "table", smoke)
     assert table.returncode == 0 and "| drqv2 |" in table.stdout and "| srl |" in table.stdout
-    assert srl("plot", str(smoke)).returncode == 0 and (smoke / "curves.png").is_file()
-    stats = srl("stats", str(smoke), "--reps", "200")
+    assert cli_here(capsys, "plot", smoke).returncode == 0 and (smoke / "curves.png").is_file()
+    stats = cli_here(capsys, "stats", smoke, "--reps", "200")
     assert stats.returncode == 0 and (smoke / "profiles.png").is_file(), stats.stderr
 
 
