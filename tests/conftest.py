@@ -2,6 +2,7 @@ import contextlib
 import importlib
 import io
 import os
+import subprocess
 import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco
@@ -36,8 +37,6 @@ def main_here(script, *args):
 def cli_here(capsys, *args):
     """``srl <args>`` through the CLI's main in the test's process, as ``subprocess.run`` gives it: the exit status
     and what it printed, without a fresh interpreter's 4 s of imports. Bad-input tests keep the real process."""
-    import subprocess
-
     from srl.cli import main
 
     capsys.readouterr()
