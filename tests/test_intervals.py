@@ -73,7 +73,8 @@ def test_three_seeds_a_side_are_never_separated_and_the_verdict_says_why():
     assert five.separated and five.p == pytest.approx(2 / math.comb(10, 5)) and five.verdict() == "separated"
     # 3 against 2: no split mirrors the observed one, so the floor is 1 / C(5, 2), and the verdict says 0.1
     uneven = compare([900.0, 910.0, 905.0], [100.0, 110.0])
-    assert uneven.p == pytest.approx(1 / 10) and uneven.verdict() == "not separated (p cannot go below 0.1 at these seeds)"
+    assert uneven.p == pytest.approx(1 / 10)
+    assert uneven.verdict() == "not separated (p cannot go below 0.1 at these seeds)"
     with pytest.raises(UserError, match="at least 2 seeds a side"):
         compare([1.0], [2.0, 3.0])
 

@@ -12,6 +12,8 @@ from srl.config import load_config
 from srl.envs import make_env
 from srl.training.trainer import Trainer
 
+from conftest import cli_here  # what a command prints, in this process; the bad-input test keeps the real one
+
 TINY = ["task=gym/continuous_cartpole", "noise_dims=2", "num_train_frames=900", "num_seed_frames=200",
         "eval_every_frames=300", "num_eval_episodes=1", "hidden_dim=32", "feature_dim=8", "batch_size=16",
         "keep_weights_every_frames=600"]
@@ -30,12 +32,6 @@ def srl(*args):
     return subprocess.run([sys.executable, "-m", "srl.cli", *args], capture_output=True, text=True)
 
 
-def srl_here(capsys, *args):
-    from conftest import cli_here
-
-    return cli_here(capsys, *args)
-
-
 @pytest.mark.slow
 def test_weights_are_kept_at_the_first_evaluation_past_each_multiple(runs):
     kept = sorted(p.name for p in (runs / "gym/continuous_cartpole/srl/seed1/weights").glob("*.pt"))
@@ -44,7 +40,7 @@ def test_weights_are_kept_at_the_first_evaluation_past_each_multiple(runs):
 
 @pytest.mark.slow
 def test_probe_writes_the_table_json_and_figure(runs, capsys):
-    done = srl_here(capsys, "probe", str(runs), "--states", "120")
+    done = cli_here(capsys, "probe", str(runs), "--states", "120")
     assert done.returncode == 0, done.stderr
     assert "| dbc | gym/continuous_cartpole | 2 |" in done.stdout  # two seeds in the per-method table
     rows = json.loads((runs / "probe.json").read_text())
@@ -58,7 +54,7 @@ def test_probe_writes_the_table_json_and_figure(runs, capsys):
     assert next(r for r in rows if r["method"] == "dbc")["latent"]["saturation"] is None
     assert json.loads((runs / "gym/continuous_cartpole/srl/seed1/probe.json").read_text())["frame"] == 900
     assert (runs / "probe.png").is_file()
-    over = srl_here(capsys, "probe", str(runs / "gym/continuous_cartpole/srl/seed1"), "--states", "60", "--over-training",
+    over = cli_here(capsys, "probe", runs / "gym/continuous_cartpole/srl/seed1", "--states", "60", "--over-training",
                "--out", str(runs / "over"))
     assert over.returncode == 0, over.stderr
     frames = sorted(r["frame"] for r in json.loads((runs / "over/probe.json").read_text()))
@@ -83,13 +79,13 @@ def test_variant_folders_given_apart_keep_their_variant_in_the_method(runs, tmp_
     config = grid / "q/gym/continuous_cartpole/dbc/seed1/config.yaml"
     config.write_text(config.read_text().replace("experiment: p\n", "experiment: q\n"))
     # grid/p/gym finds p's runs a second time: each is probed once
-    apart = srl_here(capsys, "probe", str(grid / "p"), str(grid / "q"), str(grid / "p/gym"), "--states", "60",
+    apart = cli_here(capsys, "probe", str(grid / "p"), str(grid / "q"), str(grid / "p/gym"), "--states", "60",
                 "--out", str(tmp_path / "apart"))
     assert apart.returncode == 0, apart.stderr
     named = [(r["method"], r["seed"]) for r in json.loads((tmp_path / "apart/probe.json").read_text())]
     assert sorted(named) == [("p/dbc", 1), ("p/dbc", 2), ("p/srl", 1), ("q/dbc", 1)]  # as `srl probe grid` names them
     shutil.copytree(grid / "q", tmp_path / "copy/q")
-    twice = srl_here(capsys, "probe", str(grid / "q"), str(tmp_path / "copy/q"), "--states", "60", "--out", str(tmp_path / "o"))
+    twice = cli_here(capsys, "probe", grid / "q", tmp_path / "copy/q", "--states", "60", "--out", tmp_path / "o")
     assert twice.returncode == 2 and "are both q/dbc on gym/continuous_cartpole, seed 1" in twice.stderr
     assert twice.stderr.count("\n") == 1
     # one variant's folder alone names its runs as the grid's folder does only when asked (srl probe --variant-names)
@@ -155,7 +151,7 @@ def test_probe_on_pixels_reduces_the_wide_encoder_output(tmp_path, capsys):
                          "eval_every_frames=120", "num_eval_episodes=1", "max_episode_frames=60", "batch_size=16",
                          "replay_buffer_size=1000", "hidden_dim=32", "feature_dim=8", "image_size=64",
                          f"runs_dir={tmp_path}", "experiment=px"]), quiet=True).run()
-    done = srl_here(capsys, "probe", str(tmp_path / "px"), "--states", "40")
+    done = cli_here(capsys, "probe", str(tmp_path / "px"), "--states", "40")
     assert done.returncode == 0, done.stderr
     assert "reduced by PCA to at most 256 components" in done.stdout
     row = json.loads((tmp_path / "px" / "probe.json").read_text())[0]

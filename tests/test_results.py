@@ -16,6 +16,8 @@ from srl.analysis.runs import find_runs
 from srl.analysis.stats import aggregate, score_matrices
 from srl.analysis.table import build, render
 
+from conftest import cli_here  # what a command prints, in this process; its refusals keep the real one
+
 
 def write_run(root, experiment, task, agent, seed, curve, success=None, frames=None, episodes=10):
     run_dir = root / experiment / task / agent / f"seed{seed}"
@@ -99,12 +101,6 @@ def test_an_unfinished_run_is_marked(tmp_path):
 
 def srl(*args):
     return subprocess.run([sys.executable, "-m", "srl.cli", *args], capture_output=True, text=True)
-
-
-def cli_here(capsys, *args):  # what a command prints, in this process; its refusals above keep the real one
-    from conftest import cli_here
-
-    return cli_here(capsys, *args)
 
 
 @pytest.mark.slow

@@ -247,5 +247,6 @@ def test_dbc_on_sac_trains_from_pixels(tiny):
 
     encoder = checkpoint.load(run_dir / "checkpoint.pt")["agent"]["encoder"]
     assert encoder["convs.convnet.0.weight"].shape == (32, 9, 3, 3)
-    side = (64 - 3) // 2 + 1 - 3 * 2  # the tiny run's 64-pixel frames: a stride-2 conv, then three stride-1 ones
+    size = int(dict(key.split("=", 1) for key in tiny)["image_size"])
+    side = (size - 3) // 2 + 1 - 3 * 2  # a stride-2 conv, then three stride-1 ones
     assert encoder["head.0.weight"].shape == (16, 32 * side * side) and encoder["head.1.weight"].shape == (16,)
