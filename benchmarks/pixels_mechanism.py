@@ -5,6 +5,7 @@
         --keep benchmarks/results/probe_pixels_runs
     python benchmarks/pixels_mechanism.py table benchmarks/results/probe_pixels_seed*.json
     python benchmarks/pixels_mechanism.py curves benchmarks/results/probe_pixels_seed*.json docs/figures/pixels_mechanism.png
+    python benchmarks/pixels_mechanism.py runs benchmarks/results/probe_pixels_runs
 
 ``rows``: every finished run of that seed under the runs directory, probed at each kept weights file (5k, 10k,
 15k and 20k frames) on the seed's uniform pool (``srl probe --pool uniform``: held uniform random actions on an
@@ -12,7 +13,11 @@ environment seeded 20000 + seed, the same states for every row of the seed whene
 run and frame in the layout ``srl probe`` writes, with the run's grid row, its rewarded training episodes (from
 train.csv) and its evaluation returns (the last, and the mean of the last three) added. Rows already in the file
 for other runs are kept, so a seed probed over several sessions ends in one file; ``--keep DIR`` copies each
-run's config.yaml, eval.csv and train.csv there (``runs/`` is not kept between sessions).
+run's config.yaml, eval.csv, train.csv and run_info.json there (``runs/`` is not kept between sessions).
+
+``runs``: a line per kept run: its time by its own clock (eval.csv's total time at its last evaluation; resumes add up), its
+sittings and the machine of each (from run_info.json, where the run recorded them), its rewarded training
+episodes and its last evaluation return.
 
 ``table``: per grid row and frame, each figure's mean over seeds with its exact 95% percentile-bootstrap interval
 and each seed's value; then the differences that answer the page's questions at the last frame, each with
@@ -49,6 +54,9 @@ QUESTIONS = [("does DrQ-v2's trunk collapse without reward (each row against DrQ
     ("where Kemertas' norm and DBC stand", ("encoder", "task_r2"), "dbc", "drqv2")]
 
 
+KEPT = ("config.yaml", "eval.csv", "train.csv", "run_info.json")
+
+
 def rewarded_episodes(run_path):
     with open(Path(run_path) / "train.csv", newline="") as f:
         return sum(float(r["episode_reward"]) > 0 for r in csv.DictReader(f) if r.get("episode_reward"))
@@ -72,8 +80,9 @@ def probe_seed(runs_dir, seed, out, keep=None, states=1000):
         if keep:
             target = Path(keep) / extra["row"] / f"seed{seed}"
             target.mkdir(parents=True, exist_ok=True)
-            for name in ("config.yaml", "eval.csv", "train.csv"):
-                shutil.copy2(run.path / name, target / name)
+            for name in KEPT:
+                if (run.path / name).is_file():  # run_info.json: a run from before it was written has none
+                    shutil.copy2(run.path / name, target / name)
     Path(out).write_text(json.dumps(rows, indent=1))
     return [run.path for run in fresh], len(rows)
 
@@ -203,6 +212,37 @@ def table(paths):
     return "\n".join(lines) + "\n"
 
 
+def sitting_text(sitting):
+    machine = sitting.get("machine")
+    where = "machine not recorded" if not machine else (
+        f"{machine['cpu']} ({machine['isa']}), {machine['torch_threads']} thread"
+        f"{'s' * (machine['torch_threads'] != 1)}")
+    when = (sitting.get("started") or "")[:10]
+    start = int(sitting["from_frame"])
+    return f"{'from ' + frames_text(start) if start else 'new'}{' on ' + when if when else ''}: {where}"
+
+
+def runs_table(kept):
+    """A line per kept run (``DIR/<row>/seed<k>/``): minutes by its own clock, sittings, rewards, last return."""
+    lines = ["| row | seed | frames | minutes by its own clock | sittings (where each began, on what) | "
+             "rewarded training episodes | last evaluation return |", "|---" * 7 + "|"]
+    order = {row: k for k, row in enumerate(ROWS)}
+    found = sorted(Path(kept).glob("*/seed*/eval.csv"),
+                   key=lambda p: (order.get(p.parent.parent.name, len(ROWS)), int(p.parent.name[4:])))
+    for evals in found:
+        run = evals.parent
+        with open(run / "eval.csv", newline="") as f:
+            final = list(csv.DictReader(f))[-1]
+        info = json.loads((run / "run_info.json").read_text()) if (run / "run_info.json").is_file() else {}
+        sittings = info.get("sittings") or ([{"from_frame": info.get("resumed_from_frame") or 0,
+                                              "machine": info.get("machine")}] if info else [])
+        lines.append(f"| {run.parent.name} | {run.name[4:]} | {frames_text(int(final['frame']))} | "
+                     f"{float(final['total_time']) / 60:.0f} | "
+                     f"{'; '.join(sitting_text(s) for s in sittings) or 'not recorded'} | "
+                     f"{rewarded_episodes(run)} | {float(final['episode_reward']):.0f} |")
+    return "\n".join(lines) + "\n"
+
+
 def curves(paths, out):
     """A grid of panels, one per figure, each row's mean over its seeds against frames from 0 (each seed faintly;
     rows with other seeds run are means over other seeds, which the faint lines show)."""
@@ -258,12 +298,16 @@ def main(argv=None):
     drawing = sub.add_parser("curves")
     drawing.add_argument("json", nargs="+")
     drawing.add_argument("out")
+    kept = sub.add_parser("runs")
+    kept.add_argument("kept", help="the --keep folder of `rows`")
     args = parser.parse_args(argv)
     if args.command == "rows":
         fresh, total = probe_seed(args.runs_dir, args.seed, args.out, args.keep, args.states)
         print(f"{len(fresh)} runs probed, {total} rows in {args.out}")
     elif args.command == "table":
         print(table(args.json), end="")
+    elif args.command == "runs":
+        print(runs_table(args.kept), end="")
     else:
         print(f"curves: {curves(args.json, args.out)}")
 

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 from srl.config import load_config
 from srl.training.trainer import Trainer
@@ -52,7 +53,16 @@ def test_a_seed_probed_in_two_sittings_is_one_file_on_one_pool(tmp_path):
     drqv2 = [r for r in rows if r["row"] == "drqv2"]
     assert {r["rewarded_episodes"] for r in drqv2} == {rewarded}
     assert all(r["latent"]["dims"] == 8 and r["encoder"]["pca"] for r in rows)
-    assert {p.name for p in (kept / "srl" / "seed1").iterdir()} == {"config.yaml", "eval.csv", "train.csv"}
+    assert {p.name for p in (kept / "srl" / "seed1").iterdir()} == {"config.yaml", "eval.csv", "train.csv",
+                                                                    "run_info.json"}
+    # a line per kept run: its own clock (the last evaluation's total time), its one sitting's machine, its rewards
+    with open(kept / "drqv2" / "seed1" / "eval.csv", newline="") as f:
+        minutes = float(list(csv.DictReader(f))[-1]["total_time"]) / 60
+    lines = script_here("runs", kept).splitlines()
+    assert [line.split(" | ")[:3] for line in lines[2:]] == [["| drqv2", "1", "240"], ["| srl", "1", "240"]]
+    drqv2_line = lines[2].split(" | ")
+    assert drqv2_line[3] == f"{minutes:.0f}" and drqv2_line[5] == str(rewarded)
+    assert drqv2_line[4].startswith("new on ") and f"({torch.backends.cpu.get_cpu_capability()})" in drqv2_line[4]
     # the drqv2 run probed again beside srl, in one sitting, reads as it did alone: one pool per seed
     from srl.probe.run import probe
 

@@ -106,6 +106,12 @@ def test_a_killed_run_resumes_to_the_same_weights_and_logs(tiny, tmp_path, envs)
                 f"{part}.{key} differs after resuming"
     for name in ("train.csv", "eval.csv"):
         assert without_timing(rows(reference / name)) == without_timing(rows(killed_dir / name)), name
+    # Both sittings are on record, each with its machine: a resume keeps the first's, it does not overwrite it.
+    sittings = json.loads((killed_dir / "run_info.json").read_text())["sittings"]
+    action_repeat = OmegaConf.load(killed_dir / "config.yaml").action_repeat
+    assert [s["from_frame"] for s in sittings] == [0, interrupted * action_repeat]
+    assert [s["machine"]["torch_threads"] for s in sittings] == [1, 1]
+    assert all(s["machine"]["isa"] == torch.backends.cpu.get_cpu_capability() for s in sittings)
 
 
 def _flatten(tree, prefix=""):

@@ -142,7 +142,7 @@ class Trainer:
         write_run_info(self.run_dir, {"device": str(self.device), "render": {
             "fast_render": cfg.fast_render, "msaa": cfg.msaa, "gl": os.environ.get("MUJOCO_GL", "unset")},
             "resumed_from_frame": self.frame if state is not None else None, "num_envs": cfg.num_envs,
-            "device_pipeline": self.buffer.sync_free})
+            "device_pipeline": self.buffer.sync_free}, from_frame=self.frame if state is not None else None)
         wandb = None
         if cfg.use_wandb:  # grouped by all but the seed: <experiment>/<task>/<agent>
             wandb = {"project": cfg.wandb_project, "group": str(self.run_dir.parent.relative_to(cfg.runs_dir)),
