@@ -273,11 +273,18 @@ def curves(paths, out):
                 ax.plot(*zip(*means), color=f"C{k}", lw=2, marker="o", ms=3, label=row)
         ax.set_title(name, fontsize="small")
         ax.set_xlabel("frames (0: the seed's initial weights)", fontsize="small")
-    for ax in list(axes.flat)[len(FIGURES):]:
+        ax.xaxis.set_major_formatter(lambda x, _: frames_text(int(x)) if x else "0")
+    spare = list(axes.flat)[len(FIGURES):]
+    for ax in spare:
         ax.axis("off")
     handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=len(labels) or 1, fontsize="small", frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    if spare:  # the legend in the grid's empty cell, beside the panels it names
+        spare[0].legend(handles, labels, loc="center", fontsize="small", frameon=False,
+                        title="row: mean over seeds (thin: each seed)", title_fontsize="small")
+        fig.tight_layout()
+    else:
+        fig.legend(handles, labels, loc="upper center", ncol=len(labels) or 1, fontsize="small", frameon=False)
+        fig.tight_layout(rect=(0, 0, 1, 0.93))
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=100)
     plt.close(fig)
