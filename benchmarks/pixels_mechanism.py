@@ -43,18 +43,17 @@ FIGURES = [("latent", "spread", "spread of z"), ("latent", "effective_rank", "ef
            ("latent", "saturation", "saturated tanh units of z"), ("latent", "task_r2", "task R^2 of z"),
            ("encoder", "task_r2", "task R^2 of h"), ("latent", "state_alignment", "state alignment of z"),
            ("latent", "value_alignment", "value alignment of z")]
-# The page's questions: (question, figure, row, against)
-QUESTIONS = [("does DrQ-v2's trunk collapse without reward (each row against DrQ-v2)", ("latent", "spread"), row,
-              "drqv2") for row in ROWS[1:]] + [
-    ("is SRL more than its margins", ("latent", "spread"), "srl", "srl_margin_only"),
-    ("is SRL more than its margins", ("encoder", "task_r2"), "srl", "srl_margin_only"),
-    ("does keeping the latent apart keep the state", ("encoder", "task_r2"), "srl", "drqv2"),
-    ("does keeping the latent apart keep the state", ("latent", "task_r2"), "srl", "drqv2"),
-    ("where Kemertas' norm and DBC stand", ("encoder", "task_r2"), "kemertas", "drqv2"),
-    ("where Kemertas' norm and DBC stand", ("encoder", "task_r2"), "dbc", "drqv2")]
-
-
-KEPT = ("config.yaml", "eval.csv", "train.csv", "run_info.json")
+# The page's questions: (question, figure, row, against); against None is the row's own initial weights (frame 0)
+QUESTIONS = [
+    ("1. does DrQ-v2's trunk collapse without reward", ("latent", "spread"), "drqv2", None),
+    ("2. does SRL keep its latent apart", ("latent", "spread"), "srl", "drqv2"),
+    ("3. is SRL more than its margins", ("latent", "spread"), "srl", "srl_margin_only"),
+    ("3. is SRL more than its margins", ("encoder", "task_r2"), "srl", "srl_margin_only"),
+    ("4. does keeping the latent apart keep the state", ("encoder", "task_r2"), "srl", "drqv2"),
+    ("4. does keeping the latent apart keep the state", ("latent", "task_r2"), "srl", "drqv2"),
+    *(("5. where the other rows stand (each against DrQ-v2)", figure, row, "drqv2")
+      for row in ("srl_coef01", "srl_margin_only", "kemertas", "dbc")
+      for figure in (("latent", "spread"), ("encoder", "task_r2")))]
 
 
 def rewarded_episodes(run_path):
@@ -133,8 +132,9 @@ def question_rows(cells, last, paired=False):
     and the difference of their changes since frame 0 is the difference itself)."""
     lines = []
     for question, (part, metric), row, other in QUESTIONS:
-        ours, theirs = ({seed: v for seed, r in sorted(cells.get((name, last), {}).items())
-                         if (v := figure(r, part, metric)) is not None} for name in (row, other))
+        ours, theirs = ({seed: v for seed, r in sorted(cells.get((name, frame), {}).items())
+                         if (v := figure(r, part, metric)) is not None}
+                        for name, frame in ((row, last), (other or row, last if other else 0)))
         why = "not yet run" if not (ours and theirs) else None
         if paired:
             common = sorted(ours.keys() & theirs.keys())
@@ -144,7 +144,7 @@ def question_rows(cells, last, paired=False):
         else:
             seen = f"{len(ours)} / {len(theirs)}"
             why = why or (None if min(len(ours), len(theirs)) > 1 else "one seed on a side: not compared")
-        name = f"{'z' if part == 'latent' else 'h'} {metric}: {row} - {other}"
+        name = f"{'z' if part == 'latent' else 'h'} {metric}: {row} - {other or 'its initial weights'}"
         if why:
             lines.append(f"| {question} | {name} | - | {seen} | - | - | - | {why} |")
             continue

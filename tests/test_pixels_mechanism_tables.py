@@ -53,10 +53,15 @@ def test_the_questions_on_independent_seeds_and_on_seeds_matched(tmp_path):
     assert f"| {raw.difference:+.3f} | 3 / 2 |" in line and f"[{raw.welch[0]:+.3f}, {raw.welch[1]:+.3f}]" in line
     paired = compare_paired([END["srl"][k] for k in (1, 2)], [END["drqv2"][k] for k in (1, 2)])
     line = question_line(text, "seed matched with seed", "z spread: srl - drqv2")
-    assert line == (f"| does DrQ-v2's trunk collapse without reward (each row against DrQ-v2) | z spread: srl - drqv2 | "
+    assert line == (f"| 2. does SRL keep its latent apart | z spread: srl - drqv2 | "
                     f"{(0.66 - 0.013 + 0.50 - 0.016) / 2:+.3f} | 2 pairs | [{paired.bootstrap[0]:+.3f}, "
                     f"{paired.bootstrap[1]:+.3f}] | [{paired.welch[0]:+.3f}, {paired.welch[1]:+.3f}] | 0.5 | "
                     "not separated (p cannot go below 0.5 at these seeds) |")
+    # the first question sets DrQ-v2's trunk against its own seeds' initial weights, matched seed by seed
+    collapse = compare_paired([END["drqv2"][k] for k in (1, 2)], [START[k] for k in (1, 2)])
+    line = question_line(text, "seed matched with seed", "z spread: drqv2 - its initial weights")
+    assert f"| {(0.013 - 0.25 + 0.016 - 0.32) / 2:+.3f} | 2 pairs |" in line
+    assert f"[{collapse.welch[0]:+.3f}, {collapse.welch[1]:+.3f}]" in line
     # a row no seed has run, and a question one seed a side cannot answer
     assert "| z spread: dbc - drqv2 | - | 0 / 2 | - | - | - | not yet run |" in text
     one = pixels_mechanism.table([paths[0]])
