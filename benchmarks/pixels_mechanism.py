@@ -56,6 +56,9 @@ QUESTIONS = [
       for figure in (("latent", "spread"), ("encoder", "task_r2")))]
 
 
+KEPT = ("config.yaml", "eval.csv", "train.csv", "run_info.json")
+
+
 def rewarded_episodes(run_path):
     with open(Path(run_path) / "train.csv", newline="") as f:
         return sum(float(r["episode_reward"]) > 0 for r in csv.DictReader(f) if r.get("episode_reward"))
