@@ -55,6 +55,15 @@ def brute_force(episode, t, k, n, window):
     return expected
 
 
+def assert_batch_is_brute_force(batch, expected, keys=None):
+    """Every sample of the batch against its brute-force reading, one comparison per field (a comparison per
+    sample and field cost seconds)."""
+    for key in keys or expected[0]:
+        got = getattr(batch, key).numpy()
+        want = np.stack([np.reshape(e[key], got.shape[1:]) for e in expected])
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6, err_msg=key)
+
+
 def valid_starts(episodes, n, lookahead, first_kept=None):
     starts = set()
     for episode in episodes:
@@ -77,13 +86,9 @@ def test_samples_match_brute_force_and_cover_every_valid_start(k, n, window):
     seen = set()
     for _ in range(40):
         batch = buffer.sample(64, window=window)
-        for i in range(64):
-            episode_id, t = (int(v) for v in batch.obs[i, -2:])
-            seen.add((episode_id, t))
-            expected = brute_force(episodes[episode_id], t, k, n, window)
-            for key, value in expected.items():
-                got = getattr(batch, key)[i].numpy()
-                np.testing.assert_allclose(got, np.reshape(value, got.shape), rtol=1e-5, atol=1e-6, err_msg=key)
+        starts = [tuple(int(v) for v in obs[-2:]) for obs in batch.obs]
+        seen.update(starts)
+        assert_batch_is_brute_force(batch, [brute_force(episodes[e], t, k, n, window) for e, t in starts])
     assert seen == valid_starts(episodes, n, max(n, window))
 
 
@@ -157,13 +162,10 @@ def test_ring_eviction_never_serves_overwritten_frames():
     seen = set()
     for _ in range(50):
         batch = buffer.sample(32)
-        for i in range(32):
-            episode_id, t = (int(v) for v in batch.obs[i, -2:])
-            seen.add((episode_id, t))
-            expected = brute_force(episodes[episode_id], t, 3, 3, 0)
-            np.testing.assert_allclose(batch.obs[i].numpy(), expected["obs"])
-            np.testing.assert_allclose(batch.next_obs[i].numpy(), expected["next_obs"])
-            np.testing.assert_allclose(batch.reward[i].item(), expected["reward"], rtol=1e-5)
+        starts = [tuple(int(v) for v in obs[-2:]) for obs in batch.obs]
+        seen.update(starts)
+        assert_batch_is_brute_force(batch, [brute_force(episodes[e], t, 3, 3, 0) for e, t in starts],
+                                    keys=("obs", "next_obs", "reward"))
     assert seen == valid_starts(episodes, 3, 3, first_kept=servable)
 
 
@@ -282,12 +284,9 @@ def test_lanes_keep_each_environments_episodes_apart_and_cover_every_valid_start
     seen = set()
     for _ in range(60):
         batch = buffer.sample(64, window=2)
-        for i in range(64):
-            episode_id, t = (int(v) for v in batch.obs[i, -2:])
-            seen.add((episode_id, t))
-            for key, value in brute_force(by_id[episode_id], t, 3, 3, 2).items():
-                got = getattr(batch, key)[i].numpy()
-                np.testing.assert_allclose(got, np.reshape(value, got.shape), rtol=1e-5, atol=1e-6, err_msg=key)
+        starts = [tuple(int(v) for v in obs[-2:]) for obs in batch.obs]
+        seen.update(starts)
+        assert_batch_is_brute_force(batch, [brute_force(by_id[e], t, 3, 3, 2) for e, t in starts])
     assert seen == valid_starts(list(by_id.values()), 3, 3)
 
 
