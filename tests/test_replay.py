@@ -55,13 +55,16 @@ def brute_force(episode, t, k, n, window):
     return expected
 
 
-def assert_batch_is_brute_force(batch, expected, keys=None):
-    """Every sample of the batch against its brute-force reading, one comparison per field (a comparison per
-    sample and field cost seconds)."""
+def assert_batch_is_brute_force(batch, reading, keys=None):
+    """Every sample of the batch against ``reading(episode_id, t)``, its brute-force reading, one comparison per
+    field (a comparison per sample and field cost seconds); returns the samples' starts."""
+    starts = [tuple(int(v) for v in obs[-2:]) for obs in batch.obs]
+    expected = [reading(e, t) for e, t in starts]
     for key in keys or expected[0]:
         got = getattr(batch, key).numpy()
         want = np.stack([np.reshape(e[key], got.shape[1:]) for e in expected])
         np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6, err_msg=key)
+    return starts
 
 
 def valid_starts(episodes, n, lookahead, first_kept=None):
@@ -86,9 +89,7 @@ def test_samples_match_brute_force_and_cover_every_valid_start(k, n, window):
     seen = set()
     for _ in range(40):
         batch = buffer.sample(64, window=window)
-        starts = [tuple(int(v) for v in obs[-2:]) for obs in batch.obs]
-        seen.update(starts)
-        assert_batch_is_brute_force(batch, [brute_force(episodes[e], t, k, n, window) for e, t in starts])
+        seen.update(assert_batch_is_brute_force(batch, lambda e, t: brute_force(episodes[e], t, k, n, window)))
     assert seen == valid_starts(episodes, n, max(n, window))
 
 
@@ -162,10 +163,8 @@ def test_ring_eviction_never_serves_overwritten_frames():
     seen = set()
     for _ in range(50):
         batch = buffer.sample(32)
-        starts = [tuple(int(v) for v in obs[-2:]) for obs in batch.obs]
-        seen.update(starts)
-        assert_batch_is_brute_force(batch, [brute_force(episodes[e], t, 3, 3, 0) for e, t in starts],
-                                    keys=("obs", "next_obs", "reward"))
+        seen.update(assert_batch_is_brute_force(batch, lambda e, t: brute_force(episodes[e], t, 3, 3, 0),
+                                                keys=("obs", "next_obs", "reward")))
     assert seen == valid_starts(episodes, 3, 3, first_kept=servable)
 
 
@@ -284,9 +283,7 @@ def test_lanes_keep_each_environments_episodes_apart_and_cover_every_valid_start
     seen = set()
     for _ in range(60):
         batch = buffer.sample(64, window=2)
-        starts = [tuple(int(v) for v in obs[-2:]) for obs in batch.obs]
-        seen.update(starts)
-        assert_batch_is_brute_force(batch, [brute_force(by_id[e], t, 3, 3, 2) for e, t in starts])
+        seen.update(assert_batch_is_brute_force(batch, lambda e, t: brute_force(by_id[e], t, 3, 3, 2)))
     assert seen == valid_starts(list(by_id.values()), 3, 3)
 
 
